@@ -2,456 +2,568 @@ stages:
   scenarios:
     cmd: python -m pipeline.stages.scenarios
     deps:
-      - pipeline/scenarios.py
-      - pipeline/stages/scenarios.py
+    - pipeline/scenarios.py
+    - pipeline/stages/scenarios.py
+    - pipeline/schemas.py
+    - pipeline/io.py
+    - pipeline/config.py
+    - pipeline/params.py
+    - pipeline/errors.py
+    - pipeline/stages/common.py
     params:
-      - scenarios
+    - scenarios
     outs:
-      - data/scenarios/missions.parquet
-      - data/scenarios/targets.parquet
-      - data/scenarios/obstacles.parquet
+    - data/scenarios/missions.parquet
+    - data/scenarios/targets.parquet
+    - data/scenarios/obstacles.parquet
   expert:
     cmd: python -m pipeline.stages.expert
     deps:
-      - data/scenarios/missions.parquet
-      - data/scenarios/targets.parquet
-      - data/scenarios/obstacles.parquet
-      - pipeline/scenarios.py
-      - pipeline/expert
-      - pipeline/control/field.py
-      - pipeline/parallel.py
-      - pipeline/reports/expert.py
-      - pipeline/reports/common.py
-      - pipeline/stages/expert.py
+    - data/scenarios/missions.parquet
+    - data/scenarios/targets.parquet
+    - data/scenarios/obstacles.parquet
+    - pipeline/scenarios.py
+    - pipeline/expert
+    - pipeline/control/field.py
+    - pipeline/parallel.py
+    - pipeline/reports/expert.py
+    - pipeline/reports/common.py
+    - pipeline/stages/expert.py
+    - pipeline/schemas.py
+    - pipeline/io.py
+    - pipeline/config.py
+    - pipeline/params.py
+    - pipeline/errors.py
+    - pipeline/stages/common.py
     params:
-      - expert
+    - expert
     outs:
-      - data/demos/plans.parquet
-      - data/demos/trajectories.parquet
-      - data/demos/costs.parquet
-      - data/demos/timings.parquet:
-          cache: false
-      - reports/figures/expert_demonstrations.png
+    - data/demos/plans.parquet
+    - data/demos/trajectories.parquet
+    - data/demos/costs.parquet
+    - reports/figures/expert_demonstrations.png
   pilot_sim:
     cmd: python -m pipeline.stages.pilot_sim
     deps:
-      - pipeline/flightlogs/pilot_sim.py
-      - pipeline/flightlogs/config.py
-      - pipeline/stages/pilot_sim.py
+    - pipeline/flightlogs/pilot_sim.py
+    - pipeline/flightlogs/config.py
+    - pipeline/stages/pilot_sim.py
+    - pipeline/schemas.py
+    - pipeline/io.py
+    - pipeline/config.py
+    - pipeline/params.py
+    - pipeline/errors.py
+    - pipeline/stages/common.py
     params:
-      - pilot_sim
+    - pilot_sim
     outs:
-      - data/interim/pilot_sim
+    - data/interim/pilot_sim
   ingest:
     cmd: python -m pipeline.stages.ingest
     deps:
-      - data/raw/flights
-      - data/interim/pilot_sim
-      - pipeline/flightlogs/__init__.py
-      - pipeline/flightlogs/binlogs.py
-      - pipeline/flightlogs/config.py
-      - pipeline/flightlogs/core.py
-      - pipeline/flightlogs/csvlogs.py
-      - pipeline/flightlogs/detect.py
-      - pipeline/flightlogs/ingest.py
-      - pipeline/flightlogs/manifest.py
-      - pipeline/flightlogs/readers.py
-      - pipeline/flightlogs/stream.py
-      - pipeline/flightlogs/visits.py
-      - pipeline/stages/ingest.py
+    - data/raw/flights
+    - data/interim/pilot_sim
+    - pipeline/flightlogs/__init__.py
+    - pipeline/flightlogs/binlogs.py
+    - pipeline/flightlogs/config.py
+    - pipeline/flightlogs/core.py
+    - pipeline/flightlogs/csvlogs.py
+    - pipeline/flightlogs/detect.py
+    - pipeline/flightlogs/ingest.py
+    - pipeline/flightlogs/manifest.py
+    - pipeline/flightlogs/readers.py
+    - pipeline/flightlogs/visits.py
+    - pipeline/stages/ingest.py
+    - pipeline/flightlogs/_resample.py
+    - pipeline/flightlogs/blocks.py
+    - pipeline/flightlogs/canon.py
+    - pipeline/flightlogs/writer.py
+    - pipeline/schemas.py
+    - pipeline/io.py
+    - pipeline/config.py
+    - pipeline/params.py
+    - pipeline/errors.py
+    - pipeline/stages/common.py
     params:
-      - ingest
+    - ingest
     outs:
-      - data/flights/flights.parquet
-      - data/flights/samples.parquet
-      - data/flights/visits.parquet
-      - data/flights/exp_targets.parquet
-      - data/flights/pilot_plans.parquet
-      - reports/ingest.json:
-          cache: false
+    - data/flights/flights.parquet
+    - data/flights/samples.parquet
+    - data/flights/visits.parquet
+    - data/flights/exp_targets.parquet
+    - data/flights/pilot_plans.parquet
+    - reports/ingest.json:
+        cache: false
   features_sim:
     cmd: python -m pipeline.stages.features sim
     deps:
-      - data/demos/trajectories.parquet
-      - data/scenarios/missions.parquet
-      - data/scenarios/obstacles.parquet
-      - pipeline/symbols/features.py
-      - pipeline/stages/features.py
+    - data/demos/trajectories.parquet
+    - data/scenarios/missions.parquet
+    - data/scenarios/obstacles.parquet
+    - pipeline/symbols/features.py
+    - pipeline/stages/features.py
+    - pipeline/scenarios.py
+    - pipeline/expert/config.py
+    - pipeline/schemas.py
+    - pipeline/io.py
+    - pipeline/config.py
+    - pipeline/params.py
+    - pipeline/errors.py
+    - pipeline/stages/common.py
     params:
-      - features.window_s
-      - features.d_clip_obs
-      - features.d_clip_uav
-      - features.v_eps
-      - features.planner
-      - features.split
-      - features.chunk_rows
+    - features.window_s
+    - features.d_clip_obs
+    - features.d_clip_uav
+    - features.v_eps
+    - features.planner
+    - features.split
+    - features.chunk_rows
+    - scenarios.d_min_obs
+    - scenarios.d_min
+    - expert.planner.d0_obs
+    - expert.planner.d0_uav
     outs:
-      - data/features/sim.parquet
+    - data/features/sim.parquet
   gng_sim:
     cmd: python -m pipeline.stages.gng sim
     deps:
-      - data/features/sim.parquet
-      - pipeline/symbols/gng.py
-      - pipeline/symbols/_gng_kernels.py
-      - pipeline/stages/gng.py
+    - data/features/sim.parquet
+    - pipeline/symbols/gng.py
+    - pipeline/symbols/_gng_kernels.py
+    - pipeline/stages/gng.py
+    - pipeline/schemas.py
+    - pipeline/io.py
+    - pipeline/config.py
+    - pipeline/params.py
+    - pipeline/errors.py
+    - pipeline/stages/common.py
     params:
-      - gng.max_nodes
-      - gng.lam
-      - gng.eps_b
-      - gng.eps_n
-      - gng.a_max
-      - gng.alpha
-      - gng.d
-      - gng.passes
-      - gng.max_epochs
-      - gng.tol
-      - gng.anneal
-      - gng.refine
-      - gng.utility_moves
-      - gng.random_state
+    - gng.max_nodes
+    - gng.lam
+    - gng.eps_b
+    - gng.eps_n
+    - gng.a_max
+    - gng.alpha
+    - gng.d
+    - gng.passes
+    - gng.max_epochs
+    - gng.tol
+    - gng.anneal
+    - gng.refine
+    - gng.utility_moves
+    - gng.random_state
     outs:
-      - models/gng/sim.npz
-      - data/symbols/segments_sim.parquet
-      - reports/gng_sim.json
+    - models/gng/sim.npz
+    - data/symbols/segments_sim.parquet
+    - reports/gng_sim.json
   features_real:
     cmd: python -m pipeline.stages.features real
     deps:
-      - data/flights/samples.parquet
-      - data/flights/flights.parquet
-      - pipeline/symbols/features.py
-      - pipeline/stages/features.py
+    - data/flights/samples.parquet
+    - data/flights/flights.parquet
+    - pipeline/symbols/features.py
+    - pipeline/stages/features.py
+    - pipeline/schemas.py
+    - pipeline/io.py
+    - pipeline/config.py
+    - pipeline/params.py
+    - pipeline/errors.py
+    - pipeline/stages/common.py
     params:
-      - features.real_window_s
-      - features.real_v_eps
+    - features.real_window_s
+    - features.real_v_eps
     outs:
-      - data/features/real.parquet
+    - data/features/real.parquet
   gng_real:
     cmd: python -m pipeline.stages.gng real
     deps:
-      - data/features/real.parquet
-      - pipeline/symbols/gng.py
-      - pipeline/symbols/_gng_kernels.py
-      - pipeline/stages/gng.py
+    - data/features/real.parquet
+    - pipeline/symbols/gng.py
+    - pipeline/symbols/_gng_kernels.py
+    - pipeline/stages/gng.py
+    - pipeline/schemas.py
+    - pipeline/io.py
+    - pipeline/config.py
+    - pipeline/params.py
+    - pipeline/errors.py
+    - pipeline/stages/common.py
     params:
-      - gng.max_nodes_real
-      - gng.lam
-      - gng.eps_b
-      - gng.eps_n
-      - gng.a_max
-      - gng.alpha
-      - gng.d
-      - gng.passes
-      - gng.max_epochs
-      - gng.tol
-      - gng.anneal
-      - gng.refine
-      - gng.utility_moves
-      - gng.random_state
+    - gng.max_nodes_real
+    - gng.lam
+    - gng.eps_b
+    - gng.eps_n
+    - gng.a_max
+    - gng.alpha
+    - gng.d
+    - gng.passes
+    - gng.max_epochs
+    - gng.tol
+    - gng.anneal
+    - gng.refine
+    - gng.utility_moves
+    - gng.random_state
     outs:
-      - models/gng/real.npz
-      - data/symbols/segments_real.parquet
-      - reports/gng_real.json
+    - models/gng/real.npz
+    - data/symbols/segments_real.parquet
+    - reports/gng_real.json
   worldmodel:
     cmd: python -m pipeline.stages.worldmodel
     deps:
-      - data/scenarios/missions.parquet
-      - data/scenarios/targets.parquet
-      - data/demos/plans.parquet
-      - data/symbols/segments_sim.parquet
-      - pipeline/scenarios.py
-      - pipeline/symbols/spatial.py
-      - pipeline/symbols/mission.py
-      - pipeline/symbols/route.py
-      - pipeline/symbols/motion.py
-      - pipeline/symbols/features.py
-      - pipeline/worldmodel
-      - pipeline/reports/figures.py
-      - pipeline/stages/worldmodel.py
+    - data/scenarios/missions.parquet
+    - data/scenarios/targets.parquet
+    - data/demos/plans.parquet
+    - data/symbols/segments_sim.parquet
+    - pipeline/scenarios.py
+    - pipeline/symbols/spatial.py
+    - pipeline/symbols/mission.py
+    - pipeline/symbols/route.py
+    - pipeline/symbols/motion.py
+    - pipeline/symbols/features.py
+    - pipeline/worldmodel
+    - pipeline/reports/figures.py
+    - pipeline/stages/worldmodel.py
+    - pipeline/schemas.py
+    - pipeline/io.py
+    - pipeline/config.py
+    - pipeline/params.py
+    - pipeline/errors.py
+    - pipeline/stages/common.py
     params:
-      - worldmodel
+    - worldmodel
     outs:
-      - models/worldmodel
-      - reports/figures/worldmodel_a_qused_given_nbucket.png
-      - reports/figures/worldmodel_b_mission_given_context.png
-      - reports/figures/worldmodel_c_route_given_mission.png
-      - reports/figures/worldmodel_d_motion_given_route.png
-      - reports/worldmodel.json
-      - reports/metrics/worldmodel.json
+    - models/worldmodel
+    - reports/figures/worldmodel_a_qused_given_nbucket.png
+    - reports/figures/worldmodel_b_mission_given_context.png
+    - reports/figures/worldmodel_c_route_given_mission.png
+    - reports/figures/worldmodel_d_motion_given_route.png
+    - reports/worldmodel.json
+    - reports/metrics/worldmodel.json
   qlearning:
     cmd: python -m pipeline.stages.qlearning
     deps:
-      - data/scenarios/missions.parquet
-      - data/scenarios/targets.parquet
-      - data/scenarios/obstacles.parquet
-      - data/demos/plans.parquet
-      - data/demos/trajectories.parquet
-      - data/symbols/segments_sim.parquet
-      - models/worldmodel
-      - pipeline/baselines/qlearning.py
-      - pipeline/baselines/common.py
-      - pipeline/stages/qlearning.py
-      - pipeline/schemas.py
-      - pipeline/io.py
-      - pipeline/config.py
-      - pipeline/params.py
+    - data/scenarios/missions.parquet
+    - data/scenarios/targets.parquet
+    - data/scenarios/obstacles.parquet
+    - data/demos/plans.parquet
+    - data/demos/trajectories.parquet
+    - data/symbols/segments_sim.parquet
+    - models/worldmodel
+    - pipeline/baselines/qlearning.py
+    - pipeline/baselines/common.py
+    - pipeline/stages/qlearning.py
+    - pipeline/schemas.py
+    - pipeline/io.py
+    - pipeline/config.py
+    - pipeline/params.py
+    - pipeline/errors.py
+    - pipeline/stages/common.py
     params:
-      - qlearning
-      - expert
-      - worldmodel
+    - qlearning
+    - expert
+    - worldmodel
     outs:
-      - models/qlearning/qtable.npz
-      - reports/qlearning.json
+    - models/qlearning/qtable.npz
+    - reports/qlearning.json
   evaluate_sim:
     cmd: python -m pipeline.stages.evaluate_sim
     deps:
-      - data/scenarios/missions.parquet
-      - data/scenarios/targets.parquet
-      - data/scenarios/obstacles.parquet
-      - data/demos/plans.parquet
-      - data/demos/timings.parquet
-      - models/worldmodel
-      - models/qlearning/qtable.npz
-      - pipeline/evaluation/__init__.py
-      - pipeline/evaluation/metrics.py
-      - pipeline/evaluation/simulated.py
-      - pipeline/evaluation/summary.py
-      - pipeline/baselines
-      - pipeline/inference
-      - pipeline/control
-      - pipeline/expert
-      - pipeline/scenarios.py
-      - pipeline/parallel.py
-      - pipeline/stages/evaluate_sim.py
-      - pipeline/schemas.py
-      - pipeline/io.py
-      - pipeline/config.py
-      - pipeline/params.py
+    - data/scenarios/missions.parquet
+    - data/scenarios/targets.parquet
+    - data/scenarios/obstacles.parquet
+    - data/demos/plans.parquet
+    - models/worldmodel
+    - models/qlearning/qtable.npz
+    - pipeline/evaluation/__init__.py
+    - pipeline/evaluation/metrics.py
+    - pipeline/evaluation/simulated.py
+    - pipeline/evaluation/summary.py
+    - pipeline/baselines
+    - pipeline/inference
+    - pipeline/control
+    - pipeline/expert
+    - pipeline/scenarios.py
+    - pipeline/parallel.py
+    - pipeline/stages/evaluate_sim.py
+    - pipeline/schemas.py
+    - pipeline/io.py
+    - pipeline/config.py
+    - pipeline/params.py
+    - pipeline/errors.py
+    - pipeline/stages/common.py
     params:
-      - evaluate_sim
-      - planner
-      - simulation
-      - expert
+    - evaluate_sim
+    - planner
+    - simulation
+    - expert
     outs:
-      - data/eval/sim_runs.parquet
-      - data/eval/sim_flights.parquet
-      - data/eval/sim_logs.parquet
-      - data/eval/timings.parquet:
-          cache: false
-      - reports/eval/summary.json
-      - reports/plots/completion_time.csv
-      - reports/plots/distance.csv
-      - reports/plots/objective_vs_expert.csv
-      - reports/plots/division_similarity.csv
-      - reports/plots/order_similarity.csv
-      - reports/plots/swarm_size.csv
-      - reports/plots/makespan.csv
-      - reports/plots/min_separation.csv
-      - reports/plots/separation_violation.csv
-      - reports/plots/latency.csv
-      - reports/eval/headline.json
-      - reports/eval/latency.json:
-          cache: false
+    - data/eval/sim_runs.parquet
+    - data/eval/sim_flights.parquet
+    - data/eval/sim_logs.parquet
+    - reports/eval/summary.json
+    - reports/plots/completion_time.csv
+    - reports/plots/distance.csv
+    - reports/plots/objective_vs_expert.csv
+    - reports/plots/division_similarity.csv
+    - reports/plots/order_similarity.csv
+    - reports/plots/swarm_size.csv
+    - reports/plots/makespan.csv
+    - reports/plots/min_separation.csv
+    - reports/plots/separation_violation.csv
+    - reports/eval/headline.json
     metrics:
-      - reports/metrics/sim.json:
-          cache: false
-      - reports/metrics/sim_proposed_pf.json:
-          cache: false
-      - reports/metrics/sim_ga_rf.json:
-          cache: false
-      - reports/metrics/sim_qlearning.json:
-          cache: false
-      - reports/metrics/sim_insertion.json:
-          cache: false
-      - reports/metrics/sim_pyvrp.json:
-          cache: false
-      - reports/metrics/sim_ortools.json:
-          cache: false
+    - reports/metrics/sim.json:
+        cache: false
+    - reports/metrics/sim_proposed_pf.json:
+        cache: false
+    - reports/metrics/sim_ga_rf.json:
+        cache: false
+    - reports/metrics/sim_qlearning.json:
+        cache: false
+    - reports/metrics/sim_insertion.json:
+        cache: false
+    - reports/metrics/sim_pyvrp.json:
+        cache: false
+    - reports/metrics/sim_ortools.json:
+        cache: false
   belief_correction:
     cmd: python -m pipeline.stages.belief_correction
     deps:
-      - data/symbols/segments_real.parquet
-      - models/gng/real.npz
-      - data/flights/flights.parquet
-      - data/flights/samples.parquet
-      - pipeline/evaluation/belief_correction.py
-      - pipeline/evaluation/path_prediction.py
-      - pipeline/reports/real_figures.py
-      - pipeline/reports/common.py
-      - pipeline/stages/belief_correction.py
-      - pipeline/schemas.py
-      - pipeline/io.py
-      - pipeline/config.py
-      - pipeline/params.py
+    - data/symbols/segments_real.parquet
+    - models/gng/real.npz
+    - data/flights/flights.parquet
+    - data/flights/samples.parquet
+    - pipeline/evaluation/belief_correction.py
+    - pipeline/evaluation/path_prediction.py
+    - pipeline/reports/real_figures.py
+    - pipeline/reports/common.py
+    - pipeline/stages/belief_correction.py
+    - pipeline/schemas.py
+    - pipeline/io.py
+    - pipeline/config.py
+    - pipeline/params.py
+    - pipeline/errors.py
+    - pipeline/stages/common.py
     params:
-      - belief_correction
+    - belief_correction
     outs:
-      - data/eval/belief.parquet
-      - reports/eval/belief.json
-      - reports/figures/fig19_velocity_transitions.png
-      - reports/figures/fig20_belief_errors.png
-      - reports/figures/fig21_belief_trajectory.png
-      - reports/figures/fig22_belief_labels.png
+    - data/eval/belief.parquet
+    - reports/eval/belief.json
+    - reports/figures/fig19_velocity_transitions.png
+    - reports/figures/fig20_belief_errors.png
+    - reports/figures/fig21_belief_trajectory.png
+    - reports/figures/fig22_belief_labels.png
   success_rate:
     cmd: python -m pipeline.stages.success_rate
     deps:
-      - data/flights/flights.parquet
-      - data/flights/exp_targets.parquet
-      - data/flights/pilot_plans.parquet
-      - data/flights/samples.parquet
-      - data/eval/belief.parquet
-      - reports/eval/belief.json
-      - models/gng/real.npz
-      - models/worldmodel
-      - data/scenarios/missions.parquet
-      - data/scenarios/targets.parquet
-      - pipeline/evaluation/success.py
-      - pipeline/evaluation/metrics.py
-      - pipeline/evaluation/path_prediction.py
-      - pipeline/inference
-      - pipeline/control
-      - pipeline/reports/real_figures.py
-      - pipeline/reports/common.py
-      - pipeline/stages/success_rate.py
-      - pipeline/scenarios.py
-      - pipeline/schemas.py
-      - pipeline/io.py
-      - pipeline/config.py
-      - pipeline/params.py
+    - data/flights/flights.parquet
+    - data/flights/exp_targets.parquet
+    - data/flights/pilot_plans.parquet
+    - data/flights/samples.parquet
+    - data/eval/belief.parquet
+    - reports/eval/belief.json
+    - models/gng/real.npz
+    - models/worldmodel
+    - data/scenarios/missions.parquet
+    - data/scenarios/targets.parquet
+    - pipeline/evaluation/success.py
+    - pipeline/evaluation/metrics.py
+    - pipeline/evaluation/path_prediction.py
+    - pipeline/inference
+    - pipeline/control
+    - pipeline/reports/real_figures.py
+    - pipeline/reports/common.py
+    - pipeline/stages/success_rate.py
+    - pipeline/scenarios.py
+    - pipeline/schemas.py
+    - pipeline/io.py
+    - pipeline/config.py
+    - pipeline/params.py
+    - pipeline/errors.py
+    - pipeline/stages/common.py
     params:
-      - success_rate
-      - planner
-      - simulation
+    - success_rate
+    - planner
+    - simulation
     outs:
-      - data/eval/success.parquet
-      - reports/eval/real.json
-      - reports/figures/fig23_unseen_layout.png
-      - reports/figures/fig24_path_prediction.png
-      - reports/figures/fig25_success_rates.png
+    - data/eval/success.parquet
+    - reports/eval/real.json
+    - reports/figures/fig23_unseen_layout.png
+    - reports/figures/fig24_path_prediction.png
+    - reports/figures/fig25_success_rates.png
     metrics:
-      - reports/metrics/real.json:
-          cache: false
+    - reports/metrics/real.json:
+        cache: false
   report:
     cmd: python -m pipeline.stages.report
     deps:
-      - data/eval/sim_runs.parquet
-      - data/eval/sim_flights.parquet
-      - data/eval/sim_logs.parquet
-      - reports/eval/headline.json
-      - reports/eval/latency.json
-      - reports/eval/summary.json
-      - reports/metrics/sim.json
-      - reports/metrics/sim_proposed_pf.json
-      - reports/metrics/sim_ga_rf.json
-      - reports/metrics/sim_qlearning.json
-      - reports/metrics/sim_insertion.json
-      - reports/metrics/sim_pyvrp.json
-      - reports/metrics/sim_ortools.json
-      - data/scenarios/missions.parquet
-      - data/scenarios/targets.parquet
-      - data/scenarios/obstacles.parquet
-      - data/demos/plans.parquet
-      - data/demos/trajectories.parquet
-      - data/demos/costs.parquet
-      - models/worldmodel
-      - reports/figures/worldmodel_a_qused_given_nbucket.png
-      - reports/figures/worldmodel_b_mission_given_context.png
-      - reports/figures/worldmodel_c_route_given_mission.png
-      - reports/figures/worldmodel_d_motion_given_route.png
-      - data/flights/flights.parquet
-      - reports/eval/belief.json
-      - reports/eval/real.json
-      - reports/figures/fig19_velocity_transitions.png
-      - reports/figures/fig20_belief_errors.png
-      - reports/figures/fig21_belief_trajectory.png
-      - reports/figures/fig22_belief_labels.png
-      - reports/figures/fig23_unseen_layout.png
-      - reports/figures/fig24_path_prediction.png
-      - reports/figures/fig25_success_rates.png
-      - pipeline/reports
-      - pipeline/inference
-      - pipeline/evaluation/simulated.py
-      - pipeline/evaluation/summary.py
-      - pipeline/stages/report.py
-      - pipeline/schemas.py
-      - pipeline/io.py
-      - pipeline/config.py
-      - pipeline/params.py
+    - data/eval/sim_runs.parquet
+    - data/eval/sim_flights.parquet
+    - data/eval/sim_logs.parquet
+    - reports/eval/headline.json
+    - reports/eval/summary.json
+    - reports/metrics/sim.json
+    - reports/metrics/sim_proposed_pf.json
+    - reports/metrics/sim_ga_rf.json
+    - reports/metrics/sim_qlearning.json
+    - reports/metrics/sim_insertion.json
+    - reports/metrics/sim_pyvrp.json
+    - reports/metrics/sim_ortools.json
+    - data/scenarios/missions.parquet
+    - data/scenarios/targets.parquet
+    - data/scenarios/obstacles.parquet
+    - data/demos/plans.parquet
+    - data/demos/trajectories.parquet
+    - data/demos/costs.parquet
+    - models/worldmodel
+    - reports/figures/worldmodel_a_qused_given_nbucket.png
+    - reports/figures/worldmodel_b_mission_given_context.png
+    - reports/figures/worldmodel_c_route_given_mission.png
+    - reports/figures/worldmodel_d_motion_given_route.png
+    - data/flights/flights.parquet
+    - reports/eval/belief.json
+    - reports/eval/real.json
+    - reports/figures/fig19_velocity_transitions.png
+    - reports/figures/fig20_belief_errors.png
+    - reports/figures/fig21_belief_trajectory.png
+    - reports/figures/fig22_belief_labels.png
+    - reports/figures/fig23_unseen_layout.png
+    - reports/figures/fig24_path_prediction.png
+    - reports/figures/fig25_success_rates.png
+    - pipeline/reports
+    - pipeline/inference
+    - pipeline/evaluation/simulated.py
+    - pipeline/evaluation/summary.py
+    - pipeline/stages/report.py
+    - pipeline/schemas.py
+    - pipeline/io.py
+    - pipeline/config.py
+    - pipeline/params.py
+    - pipeline/errors.py
+    - pipeline/stages/common.py
     params:
-      - evaluate_sim
-      - planner
+    - evaluate_sim
+    - planner
     outs:
-      - reports/figures/fig02_ga_rf_solution.png
-      - reports/figures/fig04_abnormality.png
-      - reports/figures/fig05_06_execution.png
-      - reports/figures/fig07_08_new_target.png
-      - reports/figures/fig09_10_filters.png
-      - reports/figures/fig11_rmse.png
-      - reports/figures/fig12_proposed_vs_qlearning.png
-      - reports/figures/fig13_completion_distance.png
-      - reports/figures/fig14_similarity.png
-      - reports/figures/fig15_swarm_size.png
-      - reports/REPORT.md:
-          cache: false
-      - reports/index.html:
-          cache: false
+    - reports/figures/fig02_ga_rf_solution.png
+    - reports/figures/fig04_abnormality.png
+    - reports/figures/fig05_06_execution.png
+    - reports/figures/fig07_08_new_target.png
+    - reports/figures/fig09_10_filters.png
+    - reports/figures/fig11_rmse.png
+    - reports/figures/fig12_proposed_vs_qlearning.png
+    - reports/figures/fig13_completion_distance.png
+    - reports/figures/fig14_similarity.png
+    - reports/figures/fig15_swarm_size.png
+    - reports/REPORT.md:
+        cache: false
+    - reports/index.html:
+        cache: false
 plots:
-  - completion_time:
-      template: linear
-      title: nominal completion time [s] by N
-      x: N
-      y:
-        reports/plots/completion_time.csv: [proposed, ga_rf, qlearning, insertion, pyvrp, ortools]
-  - distance:
-      template: linear
-      title: total distance [m] by N
-      x: N
-      y:
-        reports/plots/distance.csv: [proposed, ga_rf, qlearning, insertion, pyvrp, ortools]
-  - objective_vs_expert:
-      template: linear
-      title: plan cost / expert's by N
-      x: N
-      y:
-        reports/plots/objective_vs_expert.csv: [proposed, ga_rf, qlearning, insertion, pyvrp, ortools]
-  - division_similarity:
-      template: linear
-      title: division similarity to the expert (ARI) by N
-      x: N
-      y:
-        reports/plots/division_similarity.csv: [proposed, ga_rf, qlearning, insertion, pyvrp, ortools]
-  - order_similarity:
-      template: linear
-      title: order similarity to the expert (Kendall tau) by N
-      x: N
-      y:
-        reports/plots/order_similarity.csv: [proposed, ga_rf, qlearning, insertion, pyvrp, ortools]
-  - swarm_size:
-      template: linear
-      title: UAVs flown by N
-      x: N
-      y:
-        reports/plots/swarm_size.csv: [proposed, ga_rf, qlearning, insertion, pyvrp, ortools]
-  - makespan:
-      template: linear
-      title: closed-loop completion time [s] by N
-      x: N
-      y:
-        reports/plots/makespan.csv: [proposed, ga_rf, qlearning, insertion, pyvrp, ortools]
-  - min_separation:
-      template: linear
-      title: minimum inter-UAV distance [m] by N
-      x: N
-      y:
-        reports/plots/min_separation.csv: [proposed, ga_rf, qlearning, insertion, pyvrp, ortools]
-  - separation_violation:
-      template: linear
-      title: time closer than d_min [s] by N
-      x: N
-      y:
-        reports/plots/separation_violation.csv: [proposed, ga_rf, qlearning, insertion, pyvrp, ortools]
-  - latency:
-      template: linear
-      title: plan decision latency [ms] by N (this machine)
-      x: N
-      y:
-        reports/plots/latency.csv: [proposed, ga_rf, qlearning, insertion, pyvrp, ortools]
+- completion_time:
+    template: linear
+    title: nominal completion time [s] by N
+    x: N
+    y:
+      reports/plots/completion_time.csv:
+      - proposed
+      - ga_rf
+      - qlearning
+      - insertion
+      - pyvrp
+      - ortools
+- distance:
+    template: linear
+    title: total distance [m] by N
+    x: N
+    y:
+      reports/plots/distance.csv:
+      - proposed
+      - ga_rf
+      - qlearning
+      - insertion
+      - pyvrp
+      - ortools
+- objective_vs_expert:
+    template: linear
+    title: plan cost / expert's by N
+    x: N
+    y:
+      reports/plots/objective_vs_expert.csv:
+      - proposed
+      - ga_rf
+      - qlearning
+      - insertion
+      - pyvrp
+      - ortools
+- division_similarity:
+    template: linear
+    title: division similarity to the expert (ARI) by N
+    x: N
+    y:
+      reports/plots/division_similarity.csv:
+      - proposed
+      - ga_rf
+      - qlearning
+      - insertion
+      - pyvrp
+      - ortools
+- order_similarity:
+    template: linear
+    title: order similarity to the expert (Kendall tau) by N
+    x: N
+    y:
+      reports/plots/order_similarity.csv:
+      - proposed
+      - ga_rf
+      - qlearning
+      - insertion
+      - pyvrp
+      - ortools
+- swarm_size:
+    template: linear
+    title: UAVs flown by N
+    x: N
+    y:
+      reports/plots/swarm_size.csv:
+      - proposed
+      - ga_rf
+      - qlearning
+      - insertion
+      - pyvrp
+      - ortools
+- makespan:
+    template: linear
+    title: closed-loop completion time [s] by N
+    x: N
+    y:
+      reports/plots/makespan.csv:
+      - proposed
+      - ga_rf
+      - qlearning
+      - insertion
+      - pyvrp
+      - ortools
+- min_separation:
+    template: linear
+    title: minimum inter-UAV distance [m] by N
+    x: N
+    y:
+      reports/plots/min_separation.csv:
+      - proposed
+      - ga_rf
+      - qlearning
+      - insertion
+      - pyvrp
+      - ortools
+- separation_violation:
+    template: linear
+    title: time closer than d_min [s] by N
+    x: N
+    y:
+      reports/plots/separation_violation.csv:
+      - proposed
+      - ga_rf
+      - qlearning
+      - insertion
+      - pyvrp
+      - ortools

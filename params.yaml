@@ -136,8 +136,8 @@ ingest:                  # flight logs -> flights, samples, visits (stage `inges
 features:                # motion features phi of demonstration legs and flights -> segments (stage `features`)
   window_s: 2.0          # window length w of simulated legs [s]
   real_window_s: 2.0     # window length of real flights [s]
-  d_clip_obs: 50.0       # d_obs_min is clipped at this influence distance d0 [m] (= d_min_obs + expert d0_obs)
-  d_clip_uav: 60.0       # d_uav_min is clipped at this influence distance d0 [m] (= d_min + expert d0_uav)
+  d_clip_obs: null       # d_obs_min clip [m]; null = the RF influence distance, scenarios.d_min_obs + expert.planner.d0_obs
+  d_clip_uav: null       # d_uav_min clip [m]; null = the RF influence distance, scenarios.d_min + expert.planner.d0_uav
   v_eps: 0.5             # below this speed the course is undefined: no heading change counted [m/s]
   real_v_eps: 0.1        # the same for real flights (the indoor pilots fly at ~0.5 m/s) [m/s]
   planner: expert        # planner whose trajectories are featurised

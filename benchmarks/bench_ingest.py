@@ -1,15 +1,17 @@
-"""Benchmark: AirData CSV -> canonical samples Parquet, against a plain pandas baseline in the same run.
+"""Benchmark: a real AirData export, replicated to N rows, through the paths users run, against pandas.
 
-Generates an N-row (default 10 million) AirData-format CSV (the AirData column layout with imperial units, 20
-columns incl. the text columns datetime(utc), flycState and message), then measures, each in a fresh process:
-  * flyinf: ``ingest_file`` = what ``flyinf ingest`` runs: the AirData file streamed in blocks (polars CSV
-    reader, selected columns with explicit dtypes, vectorised SI conversion, pymap3d ENU, resampling onto the
-    global grid) into schema-validated Parquet row groups (LZ4, byte-stream-split floats; read/parse and write
-    interleave, so only the total is timed);
-  * baseline: ``pandas.read_csv`` of the same columns + per-column unit conversion + the same pymap3d ENU
-    conversion + ``DataFrame.to_parquet`` (zstd; no resampling and no flight_id/valid columns, so it does
-    strictly less work).
-Reports raw rows/s, MB/s and peak RSS (ru_maxrss of the measuring process). Target: >= 2 M rows/s, <= 1.5 GB.
+The input is ``../shared/data/real/dji_air2s_airdata.csv`` (a DJI Air 2S AirData export: 46 columns, every column
+of the real file, ~340 bytes a row) repeated until it has N rows (default 10 million, ~3.4 GB), each copy shifted
+in time so the stamps keep increasing. Each pipeline runs in a fresh process:
+  * read_log: ``read_log`` (the one canonicaliser, the file read in blocks) and the samples written with
+    ``SamplesWriter`` -- exactly what ``flyinf ingest`` runs;
+  * ingest stage: ``run_ingest``, the function ``dvc repro ingest`` runs, on a folder holding the file as a
+    single-UAV experiment (reads, canonicalises, hashes the file, detects dwells, writes the five tables);
+  * pandas: ``pandas.read_csv(usecols=...)`` of the same columns + unit conversion + the same pymap3d ENU
+    conversion + ``DataFrame.to_parquet`` (no resampling, no validity, no dwells: strictly less work).
+  * polars scan: polars' lazy CSV scan of those columns alone -- the parse ceiling of this machine and file.
+Prints raw rows/s, the ratio to pandas and peak RSS (ru_maxrss of the measuring process).
+Targets: >= 2 M rows/s, >= 1.4x pandas, <= 1.5 GB peak RSS at 10 M rows.
 
     nice .venv/bin/python benchmarks/bench_ingest.py [--rows 10000000] [--no-baseline] [--keep DIR]
 """
@@ -30,63 +32,55 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-
-HEADER = ["time(millisecond)", "datetime(utc)", "latitude", "longitude", "height_above_takeoff(feet)",
-          "altitude_above_seaLevel(feet)", "speed(mph)", "distance(feet)", "satellites", "gpslevel", "voltage(v)",
-          " xSpeed(mph)", " ySpeed(mph)", " zSpeed(mph)", " compass_heading(degrees)", " pitch(degrees)",
-          " roll(degrees)", "battery_percent", "flycState", "message"]
+REAL = ROOT.parent / "shared" / "data" / "real" / "dji_air2s_airdata.csv"
 
 
-def generate(path: Path, n: int, chunk: int = 1_000_000, seed: int = 0) -> None:
-    """A long 10 Hz flight (random-walk velocity) written in chunks; the first 100 rows have no GPS fix."""
-    import polars as pl
-    import pymap3d
-
-    rng = np.random.default_rng(seed)
-    pos = np.zeros(3)
-    vel = np.zeros(3)
-    with open(path, "w") as fh:
-        fh.write(",".join(HEADER) + "\n")
-    for s in range(0, n, chunk):
-        m = min(chunk, n - s)
-        dv = rng.normal(0, 0.05, (m, 3))
-        dv[:, 2] *= 0.2
-        v = vel + np.cumsum(dv, axis=0)
-        v = np.clip(v, -12, 12)
-        p = pos + np.cumsum(v * 0.1, axis=0)
-        p[:, 2] = np.abs(p[:, 2]) % 120
-        pos, vel = p[-1], v[-1]
-        e, nn, u = p.T
-        lat, lon, _ = pymap3d.enu2geodetic(e, nn, u, 47.5726, -122.6266, 0.0)
-        i = np.arange(s, s + m)
-        if s == 0:
-            lat[:100] = 0.0
-            lon[:100] = 0.0
-        sec = (i // 10).astype("timedelta64[s]") + np.datetime64("2021-09-06T02:47:58")
-        df = pl.DataFrame({
-            HEADER[0]: i * 100, HEADER[1]: np.datetime_as_string(sec).astype(object),
-            HEADER[2]: np.round(lat, 9), HEADER[3]: np.round(lon, 9), HEADER[4]: np.round(u / 0.3048, 1),
-            HEADER[5]: np.round(u / 0.3048 + 17.7, 1), HEADER[6]: np.round(np.hypot(v[:, 0], v[:, 1]) / 0.44704, 1),
-            HEADER[7]: np.round(np.hypot(e, nn) / 0.3048, 1), HEADER[8]: np.full(m, 17), HEADER[9]: np.full(m, 5),
-            HEADER[10]: np.round(16.8 - i * 1e-7, 3), HEADER[11]: np.round(v[:, 1] / 0.44704, 1),
-            HEADER[12]: np.round(v[:, 0] / 0.44704, 1), HEADER[13]: np.round(-v[:, 2] / 0.44704, 1),
-            HEADER[14]: np.round(np.degrees(np.arctan2(v[:, 0], v[:, 1])) % 360, 1),
-            HEADER[15]: np.round(rng.normal(0, 3, m), 1), HEADER[16]: np.round(rng.normal(0, 3, m), 1),
-            HEADER[17]: np.full(m, 80), HEADER[18]: np.where(i < 100, "Motors_Started", "P-GPS"),
-            HEADER[19]: pl.Series([None] * m, dtype=pl.Utf8)})
-        df = df.with_columns(pl.col(HEADER[1]).str.replace("T", " "))
-        with open(path, "ab") as fh:
-            df.write_csv(fh, include_header=False)
+def generate(path: Path, n: int, src: Path = REAL) -> None:
+    """``src`` repeated until ``n`` data rows; copy k is shifted by k times the flight's duration + 100 ms."""
+    lines = src.read_bytes().splitlines(keepends=True)
+    header, rows = lines[0], lines[1:]
+    if not rows[-1].endswith(b"\n"):
+        rows[-1] += b"\n"
+    t = np.array([int(r.split(b",", 1)[0]) for r in rows], np.int64)
+    rest = [r.split(b",", 1)[1] for r in rows]
+    period = int(t[-1] - t[0]) + 100
+    with open(path, "wb") as fh:
+        fh.write(header)
+        k, left = 0, n
+        while left > 0:
+            m = min(left, len(rows))
+            stamps = (t[:m] - t[0] + k * period).tolist()
+            fh.write(b"".join(b"%d,%s" % (s, r) for s, r in zip(stamps, rest[:m])))
+            left -= m
+            k += 1
 
 
-def run_flyinf(src: str, out: str) -> dict:
-    from pipeline.flightlogs.stream import SamplesWriter, ingest_file
+def run_read_log(src: str, out: str) -> dict:
+    from pipeline.flightlogs import read_log
+    from pipeline.flightlogs.writer import SamplesWriter
 
     t0 = time.perf_counter()
+    fl = read_log(src)
     with SamplesWriter(out) as w:
-        m = ingest_file(src, w)
+        w.write(fl.samples)
     t2 = time.perf_counter()
-    return {"rows": m.n_raw_rows, "samples": m.n_samples, "total_s": t2 - t0}
+    return {"rows": fl.meta.n_raw_rows, "samples": fl.meta.n_samples, "total_s": t2 - t0}
+
+
+def run_stage(src: str, out: str) -> dict:
+    from pipeline.flightlogs.config import IngestConfig
+    from pipeline.flightlogs.ingest import TABLES, run_ingest
+
+    raw = Path(out) / "raw"
+    raw.mkdir(parents=True, exist_ok=True)
+    link = raw / Path(src).name
+    if not link.exists():
+        link.symlink_to(src)
+    t0 = time.perf_counter()
+    res = run_ingest([(raw, "")], {n: Path(out) / f"{n}.parquet" for n in TABLES}, Path(out) / "ingest.json",
+                     IngestConfig(strict=True))
+    t2 = time.perf_counter()
+    return {"rows": res.report[0].n_raw_rows, "samples": res.tables["samples"].height, "total_s": t2 - t0}
 
 
 def run_pandas(src: str, out: str) -> dict:
@@ -94,10 +88,12 @@ def run_pandas(src: str, out: str) -> dict:
     import pymap3d
 
     t0 = time.perf_counter()
-    cols = ["time(millisecond)", "latitude", "longitude", "height_above_takeoff(feet)", " xSpeed(mph)",
-            " ySpeed(mph)", " zSpeed(mph)", " compass_heading(degrees)"]
+    cols = ["time(millisecond)", "latitude", "longitude", "height_above_takeoff(feet)",
+            "altitude_above_seaLevel(feet)", " xSpeed(mph)", " ySpeed(mph)", " zSpeed(mph)",
+            " compass_heading(degrees)"]
     df = pd.read_csv(src, usecols=cols)
     t1 = time.perf_counter()
+    n_rows = len(df)
     df = df[~((df["latitude"] == 0) & (df["longitude"] == 0))]
     res = pd.DataFrame({"t": df["time(millisecond)"] / 1000.0})
     h = df["height_above_takeoff(feet)"] * 0.3048
@@ -111,11 +107,26 @@ def run_pandas(src: str, out: str) -> dict:
     res["lat"], res["lon"], res["alt"] = df["latitude"], df["longitude"], h
     res.to_parquet(out, compression="zstd")
     t2 = time.perf_counter()
-    return {"rows": int(len(df) + 100), "read_s": t1 - t0, "total_s": t2 - t0}
+    return {"rows": n_rows, "read_s": t1 - t0, "total_s": t2 - t0}
+
+
+def run_scan(src: str, out: str) -> dict:
+    """The ceiling: polars' lazy CSV scan of the same columns alone (no conversion, nothing written)."""
+    import polars as pl
+
+    from pipeline.flightlogs.csvlogs import airdata_plan
+
+    plan = airdata_plan(Path(src))
+    t0 = time.perf_counter()
+    df = pl.scan_csv(src, schema_overrides=plan.numeric, infer_schema=False).select(list(plan.numeric)).collect()
+    return {"rows": df.height, "total_s": time.perf_counter() - t0}
+
+
+RUNS = {"read_log": run_read_log, "ingest stage": run_stage, "pandas": run_pandas, "polars scan": run_scan}
 
 
 def _child(which: str, src: str, out: str) -> None:
-    r = (run_flyinf if which == "flyinf" else run_pandas)(src, out)
+    r = RUNS[which](src, out)
     ru = resource.getrusage(resource.RUSAGE_SELF)
     r["peak_rss_mb"] = ru.ru_maxrss / 1024
     r["cpu_s"] = ru.ru_utime + ru.ru_stime  # whole process, imports included
@@ -124,7 +135,9 @@ def _child(which: str, src: str, out: str) -> None:
 
 def _measure(which: str, src: Path, out: Path) -> dict:
     proc = subprocess.run([sys.executable, __file__, "--child", which, str(src), str(out)], capture_output=True,
-                          text=True, check=True, cwd=ROOT)
+                          text=True, cwd=ROOT)
+    if proc.returncode:
+        raise SystemExit(f"{which} failed:\n{proc.stderr[-3000:]}")
     return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
@@ -138,9 +151,11 @@ def main() -> None:
     if a.child:
         _child(*a.child)
         return
+    if not REAL.is_file():
+        raise SystemExit(f"{REAL} is missing: this benchmark replicates that real export (no synthetic stand-in)")
     work = Path(a.keep) if a.keep else Path(tempfile.mkdtemp(prefix="bench_ingest_"))
     work.mkdir(parents=True, exist_ok=True)
-    src = work / f"airdata_{a.rows}.csv"
+    src = work / f"air2s_x{a.rows}.csv"
     try:
         if not src.exists():
             t = time.perf_counter()
@@ -148,30 +163,38 @@ def main() -> None:
             print(f"generated {src.name}: {a.rows:,} rows, {src.stat().st_size / 1e6:,.0f} MB in "
                   f"{time.perf_counter() - t:.1f} s")
         size_mb = src.stat().st_size / 1e6
-        print(f"machine: {os.cpu_count()} cpus; input {size_mb:,.0f} MB, {len(HEADER)} columns")
-        # flush the freshly written CSV first: otherwise the kernel's writeback of 1.4 GB of dirty pages runs
-        # during the first measured process (flyinf) and not during the second
+        with open(src) as fh:
+            n_cols = len(fh.readline().split(","))
+        print(f"machine: {os.cpu_count()} cpus; input {size_mb:,.0f} MB, {n_cols} columns (from {REAL.name})")
+        # flush the freshly written CSV first: otherwise the kernel's writeback of GBs of dirty pages runs during
+        # the first measured process and not during the others; then read it once so every run finds it cached
         os.sync()
+        with open(src, "rb") as fh:
+            while fh.read(1 << 26):
+                pass
         load0 = os.getloadavg()[0]
-        results = {"flyinf": _measure("flyinf", src, work / "flyinf.parquet")}
-        if not a.no_baseline:
-            results["pandas"] = _measure("pandas", src, work / "pandas.parquet")
+        results = {}
+        for k in ("read_log", "ingest stage") + (() if a.no_baseline else ("pandas", "polars scan")):
+            out = work / k.replace(" ", "_")
+            out.mkdir(exist_ok=True)
+            results[k] = _measure(k, src, out / "samples.parquet" if k != "ingest stage" else out)
         print(f"load average before the runs: {load0:.2f}, after: {os.getloadavg()[0]:.2f} (2 cores shared: wall "
               "times depend on it)")
-        print(f"{'pipeline':<10}{'rows':>12}{'wall s':>9}{'cpu s':>8}{'M rows/s':>10}{'M rows/cpu-s':>14}"
+        print(f"{'pipeline':<14}{'rows':>12}{'wall s':>9}{'cpu s':>8}{'M rows/s':>10}{'M rows/cpu-s':>14}"
               f"{'MB/s':>8}{'peak RSS MB':>13}")
         for k, r in results.items():
             rate = r["rows"] / r["total_s"]
-            print(f"{k:<10}{r['rows']:>12,}{r['total_s']:>9.2f}{r['cpu_s']:>8.2f}{rate / 1e6:>10.2f}"
+            print(f"{k:<14}{r['rows']:>12,}{r['total_s']:>9.2f}{r['cpu_s']:>8.2f}{rate / 1e6:>10.2f}"
                   f"{r['rows'] / r['cpu_s'] / 1e6:>14.2f}{size_mb / r['total_s']:>8.0f}{r['peak_rss_mb']:>13.0f}")
-        f = results["flyinf"]
-        rate = f["rows"] / f["total_s"]
-        print(f"flyinf: {rate / 1e6:.2f} M rows/s (target >= 2.00: {'PASS' if rate >= 2e6 else 'FAIL'}), peak RSS "
-              f"{f['peak_rss_mb']:.0f} MB (target <= 1536: {'PASS' if f['peak_rss_mb'] <= 1536 else 'FAIL'})")
-        if "pandas" in results:
-            p = results["pandas"]
-            print(f"speed-up vs pandas baseline: {p['total_s'] / f['total_s']:.1f}x; RSS ratio "
-                  f"{f['peak_rss_mb'] / p['peak_rss_mb']:.2f}")
+        for k in ("read_log", "ingest stage"):
+            f = results[k]
+            rate = f["rows"] / f["total_s"]
+            line = (f"{k}: {rate / 1e6:.2f} M rows/s (target >= 2.00: {'PASS' if rate >= 2e6 else 'FAIL'}), peak RSS "
+                    f"{f['peak_rss_mb']:.0f} MB (target <= 1536: {'PASS' if f['peak_rss_mb'] <= 1536 else 'FAIL'})")
+            if "pandas" in results:
+                ratio = results["pandas"]["total_s"] / f["total_s"]
+                line += f", {ratio:.2f}x pandas (target >= 1.40: {'PASS' if ratio >= 1.4 else 'FAIL'})"
+            print(line)
     finally:
         if not a.keep:
             shutil.rmtree(work, ignore_errors=True)

@@ -64,7 +64,8 @@ def _ingest_configure(p: argparse.ArgumentParser) -> None:
 
 def _ingest_run(args: argparse.Namespace) -> int:
     from pipeline.errors import PipelineError
-    from pipeline.flightlogs.stream import SamplesWriter, ingest_file
+    from pipeline.flightlogs import read_log
+    from pipeline.flightlogs.writer import SamplesWriter
 
     cfg = _canon_config(args)
     if args.strict:  # check everything first, write nothing on a rejection
@@ -76,11 +77,13 @@ def _ingest_run(args: argparse.Namespace) -> int:
     with SamplesWriter(Path(args.output)) as w:
         for f in args.files:
             try:
-                m = ingest_file(f, w, cfg, format=args.format, flight_id=str(f))
+                fl = read_log(f, args.format, config=cfg, flight_id=str(f))
             except PipelineError as e:
                 bad += 1
                 print(f"{f}: REJECTED: {e}", file=sys.stderr)
                 continue
+            w.write(fl.samples)
+            m = fl.meta
             print(f"{f}: {m.format}, {m.n_raw_rows} rows -> {m.n_samples} samples", file=sys.stderr)
     print(f"wrote {args.output} ({w.n_rows} samples)", file=sys.stderr)
     return 1 if bad else 0
@@ -88,12 +91,12 @@ def _ingest_run(args: argparse.Namespace) -> int:
 
 def _check_quiet(args, config) -> int:
     from pipeline.errors import PipelineError
-    from pipeline.flightlogs import read_raw
+    from pipeline.flightlogs import read_log
 
     bad = 0
     for f in args.files:
         try:
-            read_raw(f, args.format, mcap_topic=config.mcap_topic)
+            read_log(f, args.format, config=config)
         except PipelineError as e:
             bad += 1
             print(f"{f}: REJECTED: {e}", file=sys.stderr)

@@ -18,6 +18,7 @@ __all__ = [
     "headline",
     "planner_row",
     "latency_summary",
+    "LATENCY_PLOT",
     "PLOT_METRICS",
     "ROW_KEYS",
     "metric_files",
@@ -35,8 +36,9 @@ PLOT_METRICS = {
     "makespan": ("flights", "makespan", "closed-loop completion time [s]"),
     "min_separation": ("flights", "min_sep", "minimum inter-UAV distance [m]"),
     "separation_violation": ("flights", "sep_violation_s", "time closer than d_min [s]"),
-    "latency": ("timings", "latency_ms", "plan decision latency [ms] (this machine)"),
 }
+# measured on this machine, varies run to run: written to the untracked timings folder, not a plot output
+LATENCY_PLOT = ("timings", "latency_ms", "plan decision latency [ms] (this machine)")
 
 
 def _nb(df: pl.DataFrame) -> pl.DataFrame:
@@ -116,21 +118,19 @@ def _median_ms(t: pl.DataFrame) -> float | None:
 
 
 def latency_summary(timings: pl.DataFrame) -> dict:
-    """Median decision latency [ms] per planner and phase (varies run to run: a `cache: false` output)."""
+    """Median decision latency [ms] per planner and phase (varies run to run: an untracked timings file)."""
     out = {f"{p}_{ph}_ms": _median_ms(g) for (p, ph), g in timings.group_by("planner", "phase", maintain_order=True)}
     return dict(sorted(out.items()))
 
 
 # the columns of `dvc metrics show`: one row (file) per planner, the same keys in every file
-ROW_KEYS = ("cost_vs_expert", "distance_km", "division_ari", "order_tau", "uavs", "plan_ms", "makespan_s",
-            "min_sep_m", "violation_free", "min_clear_m", "rmse_m")
+ROW_KEYS = ("cost_vs_expert", "distance_km", "division_ari", "order_tau", "uavs", "makespan_s", "min_sep_m",
+            "violation_free", "min_clear_m", "rmse_m")
 
 
-def planner_row(
-    plans: pl.DataFrame, flights: pl.DataFrame, timings: pl.DataFrame, planner: str, filt: str | None = None
-) -> dict:
-    """One planner's headline numbers under :data:`ROW_KEYS` (plan level over all missions, ``plan_ms`` the
-    median plan latency on this machine; the closed loop over its flights, with filter ``filt`` when given)."""
+def planner_row(plans: pl.DataFrame, flights: pl.DataFrame, planner: str, filt: str | None = None) -> dict:
+    """One planner's headline numbers under :data:`ROW_KEYS` (plan level over all missions; the closed loop over
+    its flights, with filter ``filt`` when given). Deterministic: latencies are in :func:`latency_summary`."""
     p = with_ratios(plans.filter(pl.col("phase") == "plan")).filter(pl.col("planner") == planner)
     f = flights.filter(pl.col("planner") == planner)
     if filt is not None:
@@ -140,7 +140,6 @@ def planner_row(
            "distance_km": _f(float(p["distance"].mean()) / 1000) if p.height else None,
            "division_ari": _mean(p["division_ari"].to_numpy()), "order_tau": _mean(p["order_tau"].to_numpy()),
            "uavs": _mean(p["n_uavs"].to_numpy()),
-           "plan_ms": _median_ms(timings.filter((pl.col("planner") == planner) & (pl.col("phase") == "plan"))),
            "makespan_s": _mean(fin["makespan"].to_numpy()) if fin.height else None,
            "min_sep_m": _f(float(f["min_sep"].min())) if f.height else None,
            "violation_free": _f(float((f["sep_violation_s"] <= 0).mean())) if f.height else None,

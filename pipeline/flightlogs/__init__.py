@@ -7,7 +7,8 @@
 """
 from pipeline.errors import FlightLogError, ManifestError
 from pipeline.flightlogs.config import CanonConfig, IngestConfig, PilotSimConfig, VisitConfig
-from pipeline.flightlogs.core import Flight, FlightMeta, RawLog, canonicalise
+from pipeline.flightlogs.canon import canonicalise
+from pipeline.flightlogs.core import Flight, FlightMeta, RawLog
 from pipeline.flightlogs.detect import FORMATS, detect_format
 from pipeline.flightlogs.readers import read_log, read_raw
 

@@ -1,4 +1,5 @@
-"""Raw logs -> canonical samples (SI units, local ENU about an origin, fixed-rate resampling with gaps)."""
+"""What readers and the canonicaliser share: the raw-block and flight types, angles, geodetic -> ENU, the
+resampling grid helpers (the canonicaliser itself is :mod:`pipeline.flightlogs.canon`)."""
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
@@ -9,10 +10,8 @@ import numpy as np
 import polars as pl
 import pymap3d
 
-from pipeline.errors import FlightLogError
-from pipeline.flightlogs.config import CanonConfig
 
-__all__ = ["RawLog", "Flight", "FlightMeta", "canonicalise", "SAMPLE_COLUMNS", "quat_yaw", "wrap_pi", "heading_to_yaw", "unwrap"]
+__all__ = ["RawLog", "Flight", "FlightMeta", "SAMPLE_COLUMNS", "quat_yaw", "wrap_pi", "heading_to_yaw", "unwrap"]
 
 SAMPLE_COLUMNS = ("flight_id", "t", "x", "y", "z", "vx", "vy", "vz", "yaw", "lat", "lon", "alt", "valid")
 _CHUNK = 1 << 15  # cache-sized blocks (the ~6 live temporaries of a chunk stay in L2)
@@ -225,67 +224,6 @@ def _enu(lat, lon, alt, origin: tuple[float, float, float]):
     return e, nn, u
 
 
-def _order(raw: RawLog, config: CanonConfig):
-    """Sort by time, drop duplicates; counts and the first offending row for messages."""
-    t = raw.t
-    n = t.shape[0]
-    run_max = np.maximum.accumulate(t)
-    back = np.zeros(n, bool)
-    back[1:] = t[1:] < run_max[:-1]
-    n_back = int(back.sum())
-    if n_back:
-        first = int(np.argmax(back))
-        where = f"{raw.row_label} {raw.row0 + first}"
-        if n_back > config.max_backwards_fraction * n:
-            raise FlightLogError(f"{raw.path}: {where}: timestamp {t[first]:.6g} s goes backwards (previous maximum "
-                                 f"{run_max[first - 1]:.6g} s); {n_back} of {n} rows go backwards, expected at most "
-                                 f"{config.max_backwards_fraction:.0%}")
-        raw.warnings.append(f"{n_back} backwards timestamps sorted (first at {where})")
-        order = np.argsort(t, kind="stable")
-    else:
-        order = None
-    ts = t if order is None else t[order]
-    dup = np.zeros(n, bool)
-    dup[1:] = ts[1:] == ts[:-1]
-    n_dup = int(dup.sum())
-    if n_dup:
-        raw.warnings.append(f"{n_dup} duplicate timestamps dropped")
-    return order, dup, n_back, n_dup
-
-
-def _interp_valid(tg, tv, gap_s, i=None):
-    """Grid points covered by valid raw samples: exactly on one, or between two closer than gap_s.
-    ``i``: ``searchsorted(tv, tg - 1e-6)`` when the caller already knows it (see :func:`grid_index`)."""
-    n = tv.shape[0]
-    eps = 1e-6
-    if i is None:
-        i = np.searchsorted(tv, tg - eps, side="left")
-    ic = np.minimum(i, n - 1)
-    exact = (i < n) & (np.abs(tv[ic] - tg) <= eps)
-    ip = np.maximum(i - 1, 0)
-    inside = (i > 0) & (i < n) & ((tv[ic] - tv[ip]) <= gap_s)
-    return exact | inside
-
-
-def grid_index(tv: np.ndarray, tg: np.ndarray, off: int) -> np.ndarray | None:
-    """``searchsorted(tv, tg - 1e-6, side="left")`` when it is ``arange(len(tg)) + off`` (raw stamps one per
-    grid point, the usual 10 Hz log at 10 Hz), verified exactly with two vectorised comparisons (the left
-    insertion point i is the one with tv[i-1] < q <= tv[i]); None otherwise (use searchsorted)."""
-    n, m = tg.shape[0], tv.shape[0]
-    if n == 0 or off < 0 or n + off > m:
-        return None
-    q = tg - 1e-6
-    hi = tv[off:off + n]                          # tv[i], i < m
-    if not np.all(hi >= q):
-        return None
-    if off:
-        if not np.all(tv[off - 1:off - 1 + n] < q):   # tv[i-1]
-            return None
-    elif n > 1 and not np.all(tv[:n - 1] < q[1:]):
-        return None
-    return np.arange(off, off + n)
-
-
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     d = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
     starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
@@ -306,92 +244,3 @@ def _derivative(pos: np.ndarray, valid: np.ndarray, rate: float, smooth_s: float
         else:
             out[a:b] = 0.0
     return out
-
-
-def canonicalise(raw: RawLog, config: CanonConfig, origin: tuple[float, float, float] | None = None,
-                 flight_id: str | None = None) -> Flight:
-    """Canonical samples of ``raw``: ENU about ``origin`` (default: the log's first fix), resampled at
-    ``cfg.rate_hz`` from the first raw timestamp; grid points in gaps (> ``cfg.gap_s``) or without a fix
-    get ``valid = false`` and null values."""
-    n_raw = raw.n_raw_rows
-    if n_raw == 0:
-        raise FlightLogError(f"{raw.path}: no data rows")
-    if not np.all(np.isfinite(raw.t)):
-        bad = int(np.argmax(~np.isfinite(raw.t)))
-        raise FlightLogError(f"{raw.path}: {raw.row_label} {raw.row0 + bad}: timestamp is {raw.t[bad]}, expected "
-                             "a finite number")
-    order, dup, n_back, n_dup = _order(raw, config)
-    fix = raw.fix_mask()
-    n_invalid = int((~fix).sum())
-    t_all = raw.t if order is None else raw.t[order]
-    t_first, t_last = float(t_all[0]), float(t_all[-1])
-    keep = fix if order is None else fix[order]
-    keep = keep & ~dup
-    if raw.geodetic and origin is None:
-        origin = raw.first_fix()
-    sel = np.flatnonzero(keep)
-    idx = sel if order is None else order[sel]
-    tv = t_all[sel] - t_first
-    cols: dict[str, np.ndarray | None] = {}
-    if raw.geodetic and idx.size:
-        lat, lon, alt = raw.lat[idx], raw.lon[idx], raw.alt[idx]
-        if raw.alt_relative and origin is not None and raw.alt_ref is not None:
-            alt = alt + (origin[2] - raw.alt_ref)  # take-off placed at the origin's altitude
-        e, nn, u = _enu(lat, lon, alt, origin)
-        cols.update(x=e, y=nn, z=u, lat=lat, lon=lon, alt=alt)
-    elif idx.size:
-        cols.update(x=raw.x[idx], y=raw.y[idx], z=raw.z[idx], lat=None, lon=None, alt=None)
-    for k in ("vx", "vy", "vz"):
-        v = getattr(raw, k)
-        cols[k] = None if v is None or not idx.size else v[idx]
-    yaw = None if raw.yaw is None or not idx.size else unwrap(raw.yaw[idx])
-
-    rate = config.rate_hz
-    n_grid = int(np.floor((t_last - t_first) * rate + 1e-6)) + 1
-    tg = np.arange(n_grid) / rate
-    vg = _interp_valid(tg, tv, config.gap_s) if idx.size else np.zeros(n_grid, bool)
-
-    # raw timestamps exactly on the grid (e.g. a 10 Hz DJI log resampled at 10 Hz): scatter instead of interpolating
-    kg = np.rint(tv * rate)
-    on_grid = bool(idx.size) and np.all(np.abs(kg - tv * rate) < 1e-6 * max(1.0, rate))
-    if on_grid:
-        kg = kg.astype(np.int64)
-        on_grid = bool(np.all(vg[kg]) and vg.sum() == kg.size)  # every valid grid point has its raw sample
-
-    def interp(a):
-        if on_grid:
-            out = np.full(n_grid, np.nan)
-            out[kg] = a
-            return out
-        out = np.interp(tg, tv, a)
-        out[~vg] = np.nan
-        return out
-
-    data: dict[str, np.ndarray] = {"t": tg}
-    for k in ("x", "y", "z", "lat", "lon", "alt"):
-        data[k] = interp(cols[k]) if cols.get(k) is not None else np.full(n_grid, np.nan)
-    for k, p in (("vx", "x"), ("vy", "y"), ("vz", "z")):
-        if cols.get(k) is not None:
-            data[k] = interp(cols[k])
-        elif idx.size:
-            data[k] = _derivative(data[p], vg, rate, config.smooth_s)
-        else:
-            data[k] = np.full(n_grid, np.nan)
-    data["yaw"] = wrap_pi(interp(yaw)) if yaw is not None else np.full(n_grid, np.nan)
-    fid = flight_id if flight_id is not None else raw.path.name
-    df = pl.DataFrame({**{k: pl.Series(k, data.pop(k), pl.Float64, nan_to_null=True)
-                          for k in ("t", "x", "y", "z", "vx", "vy", "vz", "yaw", "lat", "lon", "alt")},
-                       "valid": pl.Series("valid", vg, pl.Boolean)})
-    df = df.with_columns(pl.lit(fid, pl.Utf8).alias("flight_id")).select(SAMPLE_COLUMNS)
-    if n_invalid:
-        raw.warnings.append(f"{n_invalid} rows without a usable position fix marked invalid")
-    n_valid = int(vg.sum())
-    if n_valid == 0:
-        raise FlightLogError(f"{raw.path}: none of the {n_raw} rows has a usable position (no GPS fix / all rows "
-                             "flagged invalid)")
-    meta = FlightMeta(
-        format=raw.format, n_raw_rows=n_raw, n_invalid_rows=n_invalid, n_duplicate_rows=n_dup,
-        n_backwards_rows=n_back, n_rows_kept=int(idx.size), duration_s=round(t_last - t_first, 9),
-        origin=None if origin is None else tuple(float(v) for v in origin), t0_utc=raw.t0_utc,
-        n_samples=n_grid, n_valid_samples=n_valid, warnings=tuple(raw.warnings), extra=dict(raw.extra))
-    return Flight(samples=df, meta=meta)

@@ -8,14 +8,18 @@ import re
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 import polars as pl
 
 from pipeline.errors import FlightLogError
+from pipeline.flightlogs.blocks import BLOCK_ROWS, csv_blocks
 from pipeline.flightlogs.core import RawLog, heading_to_yaw, quat_yaw
 
-__all__ = ["read_airdata", "read_dji_csv", "read_euroc", "read_tum", "LENGTH_UNITS", "SPEED_UNITS"]
+__all__ = ["airdata_blocks", "dji_csv_blocks", "euroc_blocks", "tum_blocks", "LENGTH_UNITS", "SPEED_UNITS"]
+
+Blocks = Iterator[tuple[RawLog, bool]]  # (raw rows of one block, is_last), in file order
 
 LENGTH_UNITS = {"feet": 0.3048, "ft": 0.3048, "meters": 1.0, "metres": 1.0, "m": 1.0}
 SPEED_UNITS = {"mph": 0.44704, "kph": 1 / 3.6, "km/h": 1 / 3.6, "kmh": 1 / 3.6, "m/s": 1.0, "mps": 1.0}
@@ -79,25 +83,14 @@ def _numeric(path: Path, df: pl.DataFrame, col: str, row0: int, ends_nl: bool, *
     return a
 
 
-def _read_cols(path: Path, cols: list[str], dtypes: dict, **kw) -> pl.DataFrame:
-    """Fast typed read; on a parse error re-read the same columns as text so :func:`_numeric` names the cell."""
-    try:
-        return pl.read_csv(path, columns=cols, schema_overrides=dtypes, infer_schema=False,
-                           truncate_ragged_lines=True, **kw)
-    except pl.exceptions.ComputeError:
-        pass
-    except pl.exceptions.ColumnNotFoundError as e:  # pragma: no cover - header checked before
-        raise FlightLogError(f"{path}: line 1: missing column ({e})") from None
-    try:
-        return pl.read_csv(path, columns=cols, infer_schema=False, truncate_ragged_lines=True, **kw)
-    except (pl.exceptions.ComputeError, pl.exceptions.NoDataError, UnicodeDecodeError) as e:
-        raise FlightLogError(f"{path}: cannot parse as CSV ({str(e).splitlines()[0]})") from None
-
-
 def _need(path: Path, found: dict, key: str, expected: str):
     if key not in found:
         raise FlightLogError(f"{path}: line 1: required column {expected!r} is missing")
     return found[key]
+
+
+def _header_only(path: Path) -> FlightLogError:
+    return FlightLogError(f"{path}: header only, no data rows (expected at least one row after line 1)")
 
 
 def _utc_iso(dt: datetime) -> str:
@@ -110,7 +103,8 @@ _AIRDATA_UNIT = re.compile(r"^([A-Za-z_]+)\s*\((.*)\)$")
 
 @dataclass
 class AirdataPlan:
-    """Which columns of an AirData CSV are read and their SI factors (from the header suffixes)."""
+    """Which columns of an AirData CSV are read and their SI factors (from the header suffixes); ``alt_ref``
+    is the sea-level altitude of take-off once a block has fixed it (later blocks use it)."""
 
     names: list[str]
     numeric: dict
@@ -124,6 +118,32 @@ class AirdataPlan:
     asl: tuple[str, float] | None
     dt_col: str | None
     ends_nl: bool
+    alt_ref: float | None = None
+
+    def convert(self, path: Path, df: pl.DataFrame, row0: int, last: bool) -> RawLog:
+        """Parsed columns of one block (file line ``row0`` first) -> SI :class:`RawLog`."""
+        ends_nl = self.ends_nl or not last
+        g = lambda c, **kw: _numeric(path, df, c, row0, ends_nl, **kw)  # noqa: E731
+        t = g(self.t_col) / 1000.0
+        lat, lon = g(self.lat_c), g(self.lon_c)
+        h = g(self.h_c) * self.h_f
+        raw = RawLog(path=path, format="airdata", t=t, lat=lat, lon=lon, alt=h, alt_ref=0.0, alt_relative=True,
+                     row0=row0)
+        if self.alt_ref is not None:  # fixed by an earlier block
+            raw.alt_ref, raw.alt, raw.alt_relative = self.alt_ref, h + self.alt_ref, False
+        elif self.asl is not None:
+            a = g(self.asl[0], required=False) * self.asl[1]
+            fix = np.flatnonzero(raw.fix_mask() & np.isfinite(a))
+            if fix.size:  # height above take-off, referenced to sea level; the default origin is the take-off point
+                self.alt_ref = raw.alt_ref = float(a[fix[0]] - h[fix[0]])
+                raw.alt = h + raw.alt_ref
+                raw.alt_relative = False
+        if self.vel:
+            xs, ys, zs = (g(self.vel[k][0]) * self.vel[k][1] for k in ("xSpeed", "ySpeed", "zSpeed"))
+            raw.vx, raw.vy, raw.vz = ys, xs, -zs  # DJI: x = north, y = east, z = down
+        if self.head is not None:
+            raw.yaw = heading_to_yaw(g(self.head))
+        return raw
 
 
 def airdata_plan(path: Path) -> AirdataPlan:
@@ -166,33 +186,6 @@ def airdata_plan(path: Path) -> AirdataPlan:
                        found.get("datetime", (None,))[0], ends_nl)
 
 
-def airdata_convert(path: Path, df: pl.DataFrame, plan: AirdataPlan, row0: int = 2, last_block: bool = True,
-                    alt_ref: float | None = None) -> RawLog:
-    """Parsed AirData columns -> SI :class:`RawLog` (``row0``: file line of the first row of ``df``)."""
-    ends_nl = plan.ends_nl or not last_block
-    g = lambda c, **kw: _numeric(path, df, c, row0, ends_nl, **kw)  # noqa: E731
-    t = g(plan.t_col) / 1000.0
-    lat, lon = g(plan.lat_c), g(plan.lon_c)
-    h = g(plan.h_c) * plan.h_f
-    raw = RawLog(path=path, format="airdata", t=t, lat=lat, lon=lon, alt=h, alt_ref=0.0, alt_relative=True,
-                 row0=row0)
-    if alt_ref is not None:  # fixed by an earlier block of the same file
-        raw.alt_ref, raw.alt, raw.alt_relative = alt_ref, h + alt_ref, False
-    elif plan.asl is not None:
-        a = g(plan.asl[0], required=False) * plan.asl[1]
-        fix = np.flatnonzero(raw.fix_mask() & np.isfinite(a))
-        if fix.size:  # height above take-off, referenced to sea level; the default origin is the take-off point
-            raw.alt_ref = float(a[fix[0]] - h[fix[0]])
-            raw.alt = h + raw.alt_ref
-            raw.alt_relative = False
-    if plan.vel:
-        xs, ys, zs = (g(plan.vel[k][0]) * plan.vel[k][1] for k in ("xSpeed", "ySpeed", "zSpeed"))
-        raw.vx, raw.vy, raw.vz = ys, xs, -zs  # DJI: x = north, y = east, z = down
-    if plan.head is not None:
-        raw.yaw = heading_to_yaw(g(plan.head))
-    return raw
-
-
 def airdata_t0(path: Path, plan: AirdataPlan) -> tuple[str | None, str | None]:
     """UTC start (ISO) from the first ``datetime(utc)`` cell, and a warning when it cannot be parsed."""
     if not plan.dt_col:
@@ -204,18 +197,20 @@ def airdata_t0(path: Path, plan: AirdataPlan) -> tuple[str | None, str | None]:
         return None, f"line 2, column {plan.dt_col!r}: cannot parse {first!r} as a UTC datetime; t0_utc unknown"
 
 
-def read_airdata(path: str | Path) -> RawLog:
+def airdata_blocks(path: str | Path, block_rows: int | None = BLOCK_ROWS) -> Blocks:
     """AirData UAV export of a DJI flight record (units from the header suffix)."""
     path = Path(path)
     plan = airdata_plan(path)
-    df = _read_cols(path, list(plan.numeric), plan.numeric)
-    if df.height == 0:
-        raise FlightLogError(f"{path}: header only, no data rows (expected at least one row after line 1)")
-    raw = airdata_convert(path, df, plan)
-    raw.t0_utc, warn = airdata_t0(path, plan)
-    if warn:
-        raw.warnings.append(warn)
-    return raw
+    first = True
+    for line, df, last in csv_blocks(path, plan.names, plan.numeric, block_rows):
+        raw = plan.convert(path, df, line, last)
+        if first:
+            raw.t0_utc, warn = airdata_t0(path, plan)
+            raw.warnings += [warn] if warn else []
+            first = False
+        yield raw, last
+    if first:
+        raise _header_only(path)
 
 
 # ------------------------------------------------------------------------------------------ DJI verbose
@@ -224,12 +219,13 @@ _DJI_TIME_FORMATS = ("%Y/%m/%d %H:%M:%S%.f", "%Y-%m-%d %H:%M:%S%.f", "%Y/%m/%d %
                      "%m/%d/%Y %I:%M:%S%.f %p", "%m/%d/%Y %H:%M:%S%.f")
 
 
-def read_dji_csv(path: str | Path) -> RawLog:
+def dji_csv_blocks(path: str | Path, block_rows: int | None = BLOCK_ROWS) -> Blocks:
     """DJI official (TXTlogToCSVtool) / log-viewer verbose CSV: ``OSD.*`` columns with ``[unit]`` suffixes."""
     path = Path(path)
     header, ends_nl = _header_line(path)
+    names = header.split(",")
     found: dict[str, tuple[str, str | None]] = {}
-    for raw_name in header.split(","):
+    for raw_name in names:
         base, unit = _split_unit(raw_name, _DJI_UNIT)
         found.setdefault(base, (raw_name, unit))
     lat_c = _need(path, found, "OSD.latitude", "OSD.latitude")[0]
@@ -256,39 +252,45 @@ def read_dji_csv(path: str | Path) -> RawLog:
     fly_c = found.get("OSD.flyTime", (None,))
     if time_c is None and fly_c[0] is None:
         raise FlightLogError(f"{path}: line 1: required column 'CUSTOM.updateTime' is missing")
-    cols = list(numeric) + ([time_c] if time_c else [fly_c[0]])
-    df = _read_cols(path, cols, numeric)
-    if df.height == 0:
-        raise FlightLogError(f"{path}: header only, no data rows (expected at least one row after line 1)")
-    g = lambda c: _numeric(path, df, c, 2, ends_nl)  # noqa: E731
-    raw = RawLog(path=path, format="dji_csv", t=np.empty(0), lat=g(lat_c), lon=g(lon_c), alt=g(h_c) * h_f,
-                 alt_ref=0.0, alt_relative=True)  # OSD.height is above take-off
-    if time_c:
-        s = df.get_column(time_c).str.strip_chars()
-        parsed = None
-        for fmt in _DJI_TIME_FORMATS:
-            p = s.str.to_datetime(fmt, strict=False, time_unit="us")
-            if p.null_count() == 0:
-                parsed = p
-                break
-            if parsed is None or p.null_count() < parsed.null_count():
-                parsed = p
-        if parsed.null_count():
-            i = int(parsed.is_null().arg_max())
-            raise FlightLogError(f"{path}: line {2 + i}, column {time_c!r}: {s[i]!r} is not a date-time "
-                                 "(expected e.g. 2021/09/06 02:47:58.100)")
-        us = parsed.dt.epoch("us").to_numpy()
-        raw.t = (us - us[0]) / 1e6
-        raw.t0_utc = _utc_iso(parsed[0])
-    else:
-        f = _factor(path, fly_c[0], fly_c[1] or "s", {"s": 1.0, "ms": 1e-3}, "time")
-        raw.t = g(fly_c[0]) * f
-    if vel:
-        xs, ys, zs = (g(vel[k][0]) * vel[k][1] for k in ("OSD.xSpeed", "OSD.ySpeed", "OSD.zSpeed"))
-        raw.vx, raw.vy, raw.vz = ys, xs, -zs
-    if yaw_c:
-        raw.yaw = heading_to_yaw(g(yaw_c))
-    return raw
+    dtypes = {**numeric, (time_c or fly_c[0]): pl.String}
+    us0, fmts, first = None, list(_DJI_TIME_FORMATS), True
+    for line, df, last in csv_blocks(path, names, dtypes, block_rows):
+        g = lambda c: _numeric(path, df, c, line, ends_nl or not last)  # noqa: E731
+        raw = RawLog(path=path, format="dji_csv", t=np.empty(0), lat=g(lat_c), lon=g(lon_c), alt=g(h_c) * h_f,
+                     alt_ref=0.0, alt_relative=True, row0=line)  # OSD.height is above take-off
+        if time_c:
+            s = df.get_column(time_c).str.strip_chars()
+            parsed = None
+            for fmt in fmts:
+                p = s.str.to_datetime(fmt, strict=False, time_unit="us")
+                if p.null_count() == 0:
+                    parsed = p
+                    fmts.remove(fmt)
+                    fmts.insert(0, fmt)  # the next block tries this format first
+                    break
+                if parsed is None or p.null_count() < parsed.null_count():
+                    parsed = p
+            if parsed.null_count():
+                i = int(parsed.is_null().arg_max())
+                raise FlightLogError(f"{path}: line {line + i}, column {time_c!r}: {s[i]!r} is not a date-time "
+                                     "(expected e.g. 2021/09/06 02:47:58.100)")
+            us = parsed.dt.epoch("us").to_numpy()
+            if us0 is None:
+                us0 = us[0]
+                raw.t0_utc = _utc_iso(parsed[0])
+            raw.t = (us - us0) / 1e6
+        else:
+            f = _factor(path, fly_c[0], fly_c[1] or "s", {"s": 1.0, "ms": 1e-3}, "time")
+            raw.t = g(fly_c[0]) * f
+        if vel:
+            xs, ys, zs = (g(vel[k][0]) * vel[k][1] for k in ("OSD.xSpeed", "OSD.ySpeed", "OSD.zSpeed"))
+            raw.vx, raw.vy, raw.vz = ys, xs, -zs
+        if yaw_c:
+            raw.yaw = heading_to_yaw(g(yaw_c))
+        first = False
+        yield raw, last
+    if first:
+        raise _header_only(path)
 
 
 # ----------------------------------------------------------------------------------------------- EuRoC
@@ -297,12 +299,13 @@ _EUROC_Q = ("q_RS_w", "q_RS_x", "q_RS_y", "q_RS_z")
 _EUROC_V = ("v_RS_R_x", "v_RS_R_y", "v_RS_R_z")
 
 
-def read_euroc(path: str | Path) -> RawLog:
+def euroc_blocks(path: str | Path, block_rows: int | None = BLOCK_ROWS) -> Blocks:
     """EuRoC ground-truth / state CSV (nanosecond timestamps, metres, quaternion w x y z, m/s)."""
     path = Path(path)
     header, ends_nl = _header_line(path)
+    names = header.split(",")
     found = {}
-    for raw_name in header.split(","):
+    for raw_name in names:
         base, unit = _split_unit(raw_name.strip().lstrip("#").strip(), _DJI_UNIT)
         found.setdefault(base, (raw_name, unit))
     t_c = _need(path, found, "timestamp", "#timestamp")[0]
@@ -317,19 +320,24 @@ def read_euroc(path: str | Path) -> RawLog:
     have_v = all(k in found for k in _EUROC_V)
     numeric = {found[k][0]: pl.Float64 for k in _EUROC_POS + _EUROC_Q + (_EUROC_V if have_v else ())}
     numeric[t_c] = pl.Int64
-    df = _read_cols(path, list(numeric), numeric)
-    if df.height == 0:
-        raise FlightLogError(f"{path}: header only, no data rows (expected at least one row after line 1)")
-    g = lambda k, **kw: _numeric(path, df, found[k][0], 2, ends_nl, **kw)  # noqa: E731
-    ns = _numeric(path, df, t_c, 2, ends_nl, dtype=pl.Int64).astype(np.int64)
-    t = (ns - ns[0]) / 1e9 + 0.0
-    raw = RawLog(path=path, format="euroc", t=t, x=g("p_RS_R_x"), y=g("p_RS_R_y"), z=g("p_RS_R_z"))
-    raw.yaw = quat_yaw(*(g(k) for k in _EUROC_Q))
-    if have_v:
-        raw.vx, raw.vy, raw.vz = (g(k) for k in _EUROC_V)
-    if ns[0] > 1_000_000_000 * 10**9 // 2:  # plausible Unix time
-        raw.t0_utc = _utc_iso(datetime.fromtimestamp(ns[0] / 1e9, timezone.utc).replace(tzinfo=None))
-    return raw
+    ns0 = None
+    for line, df, last in csv_blocks(path, names, numeric, block_rows):
+        nl = ends_nl or not last
+        g = lambda k, **kw: _numeric(path, df, found[k][0], line, nl, **kw)  # noqa: E731
+        ns = _numeric(path, df, t_c, line, nl, dtype=pl.Int64).astype(np.int64)
+        first = ns0 is None
+        if first:
+            ns0 = ns[0]
+        t = (ns - ns0) / 1e9 + 0.0
+        raw = RawLog(path=path, format="euroc", t=t, x=g("p_RS_R_x"), y=g("p_RS_R_y"), z=g("p_RS_R_z"), row0=line)
+        raw.yaw = quat_yaw(*(g(k) for k in _EUROC_Q))
+        if have_v:
+            raw.vx, raw.vy, raw.vz = (g(k) for k in _EUROC_V)
+        if first and ns0 > 1_000_000_000 * 10**9 // 2:  # plausible Unix time
+            raw.t0_utc = _utc_iso(datetime.fromtimestamp(ns0 / 1e9, timezone.utc).replace(tzinfo=None))
+        yield raw, last
+    if ns0 is None:
+        raise _header_only(path)
 
 
 # ------------------------------------------------------------------------------------------------- TUM
@@ -341,8 +349,9 @@ def _tum_line_numbers(path: Path) -> np.ndarray:
     return np.asarray(keep)
 
 
-def read_tum(path: str | Path) -> RawLog:
-    """TUM trajectory: ``timestamp tx ty tz qx qy qz qw`` whitespace separated, ``#`` comments."""
+def tum_blocks(path: str | Path, block_rows: int | None = BLOCK_ROWS) -> Blocks:
+    """TUM trajectory: ``timestamp tx ty tz qx qy qz qw`` whitespace separated, ``#`` comments. One block:
+    motion-capture files are small (numpy's C parser reads the whole file)."""
     path = Path(path)
     with open(path, "rb") as fh:
         if not fh.read(1 << 16).strip():
@@ -376,4 +385,4 @@ def read_tum(path: str | Path) -> RawLog:
     raw.yaw = quat_yaw(a[:, 7], a[:, 4], a[:, 5], a[:, 6])
     if t_abs[0] > 5e8:
         raw.t0_utc = _utc_iso(datetime.fromtimestamp(t_abs[0], timezone.utc).replace(tzinfo=None))
-    return raw
+    yield raw, True

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import logging
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -13,19 +14,21 @@ import polars as pl
 
 from pipeline.errors import FlightLogError, ManifestError
 from pipeline.flightlogs.config import IngestConfig
-from pipeline.flightlogs.core import canonicalise
-from pipeline.flightlogs.manifest import Experiment, to_local
-from pipeline.flightlogs.readers import read_raw
-from pipeline.flightlogs.stream import SamplesWriter
+from pipeline.flightlogs.manifest import Experiment, discover_experiments, to_local
+from pipeline.flightlogs.readers import read_log
+from pipeline.flightlogs.writer import SamplesWriter
 from pipeline.flightlogs.visits import (
     VISIT_COLUMNS,
     cluster_dwells,
     dwell_points,
     radius_visits,
 )
+from pipeline.io import write_json, write_table
 from pipeline.schemas import polars_schema
 
-__all__ = ["IngestResult", "ingest_experiments", "sha256_file", "empty_tables", "write_samples"]
+__all__ = ["IngestResult", "ingest_experiments", "run_ingest", "sha256_file", "empty_tables", "TABLES"]
+
+TABLES = ("flights", "samples", "visits", "exp_targets", "pilot_plans")   # the stage's output tables
 log = logging.getLogger(__name__)
 
 FLIGHT_SCHEMA, SAMPLE_SCHEMA, VISIT_SCHEMA, TARGET_SCHEMA, PLAN_SCHEMA = (
@@ -38,13 +41,6 @@ def sha256_file(path: Path) -> str:
         for block in iter(lambda: fh.read(1 << 22), b""):
             h.update(block)
     return h.hexdigest()
-
-
-def write_samples(df: pl.DataFrame, path: str | Path) -> Path:
-    """Write a (possibly huge) ``samples`` table with :class:`SamplesWriter` (validated, atomic, deterministic)."""
-    with SamplesWriter(path) as w:
-        w.write(df)
-    return Path(path)
 
 
 def empty_tables() -> dict[str, pl.DataFrame]:
@@ -103,54 +99,42 @@ def _reject_manifest(eid: str, man: Path, err: Exception, base, strict: bool) ->
 
 def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: dict[str, list],
                 report: list[FileReport]):
-    canon = config.canon
-    raws, recs = {}, {}
+    origin = exp.origin  # else the first accepted geodetic flight's first fix
+    flights = {}
+    hasher = ThreadPoolExecutor(max_workers=1)  # hashlib releases the GIL: a file hashes while it is parsed
+    digests = {fe: hasher.submit(sha256_file, fe.path) for fe in exp.flights}
+    hasher.shutdown(wait=False)
     for fe in exp.flights:
         fid = f"{exp.experiment_id}/{fe.name}"
         rec = FileReport(file=_display(fe.path, base), experiment_id=exp.experiment_id, flight_id=fid)
+        report.append(rec)
+        row = {"flight_id": fid, "experiment_id": exp.experiment_id, "uav_id": fe.uav_id, "file": rec.file,
+               "sha256": None, "format": None, "n_samples": 0, "duration_s": None, "t0_utc": None,
+               "origin_lat": None, "origin_lon": None, "origin_alt": None, "status": "rejected", "reason": None,
+               "synthetic": exp.synthetic}
         try:
-            raws[fe] = read_raw(fe.path, fe.format, mcap_topic=fe.topic or canon.mcap_topic)
+            fl = read_log(fe.path, fe.format, config=config.canon, origin=origin, flight_id=fid, mcap_topic=fe.topic)
         except FlightLogError as e:
             if config.strict:
                 raise
             rec.status, rec.reason = "rejected", str(e).replace(str(fe.path), rec.file)
-            raws[fe] = rec
-        recs[fe] = rec
-        report.append(rec)
-    origin = exp.origin
-    if origin is None:
-        for fe in exp.flights:
-            r = raws[fe]
-            if not isinstance(r, FileReport) and r.geodetic and r.first_fix() is not None:
-                origin = r.first_fix()
-                break
-    flights = {}
-    for fe in exp.flights:                                # report entries by flight, not by position
-        r, rec = raws[fe], recs[fe]
-        fid = rec.flight_id
-        row = {"flight_id": fid, "experiment_id": exp.experiment_id, "uav_id": fe.uav_id, "file": rec.file,
-               "sha256": sha256_file(fe.path), "format": None, "n_samples": 0, "duration_s": None, "t0_utc": None,
-               "origin_lat": None, "origin_lon": None, "origin_alt": None, "status": "rejected", "reason": None,
-               "synthetic": exp.synthetic}
-        if not isinstance(r, FileReport):
-            row["format"] = rec.format = r.format
-            try:
-                fl = canonicalise(r, canon, origin=origin if r.geodetic else None, flight_id=fid)
-            except FlightLogError as e:
-                if config.strict:
-                    raise
-                rec.status, rec.reason = "rejected", str(e).replace(str(fe.path), rec.file)
-                rec.n_raw_rows = r.n_raw_rows
-            else:
-                m = fl.meta
-                o = m.origin or (None, None, None)
-                row.update(n_samples=m.n_samples, duration_s=m.duration_s, t0_utc=m.t0_utc, origin_lat=o[0],
-                           origin_lon=o[1], origin_alt=o[2], status="ok")
-                rec.n_raw_rows, rec.n_rows_kept, rec.n_invalid_rows = m.n_raw_rows, m.n_rows_kept, m.n_invalid_rows
-                rec.warnings = list(m.warnings)
-                out["samples"].append(fl.samples)
-                flights[fe] = fl
+            # set when the log was read and canonicalisation rejected it
+            rec.format, rec.n_raw_rows = getattr(e, "format", None), getattr(e, "n_raw_rows", None)
+            row["format"] = rec.format
+        else:
+            m = fl.meta
+            o = m.origin or (None, None, None)
+            if origin is None and m.origin is not None:
+                origin = m.origin
+            row.update(format=m.format, n_samples=m.n_samples, duration_s=m.duration_s, t0_utc=m.t0_utc,
+                       origin_lat=o[0], origin_lon=o[1], origin_alt=o[2], status="ok")
+            rec.format = m.format
+            rec.n_raw_rows, rec.n_rows_kept, rec.n_invalid_rows = m.n_raw_rows, m.n_rows_kept, m.n_invalid_rows
+            rec.warnings = list(m.warnings)
+            out["samples"].append(fl.samples)
+            flights[fe] = fl
         row["reason"] = rec.reason
+        row["sha256"] = digests[fe].result()
         out["flights"].append(row)
     # targets: manifest, else dwell clustering across the experiment's flights
     vc = config.visits
@@ -209,7 +193,7 @@ def ingest_experiments(experiments: list, config: IngestConfig, base: Path | Non
     if out["flights"]:
         tables["flights"] = pl.DataFrame(out["flights"], schema=FLIGHT_SCHEMA)
     if out["samples"]:
-        tables["samples"] = pl.concat(out["samples"])
+        tables["samples"] = pl.concat(out["samples"], rechunk=False)
     if out["visits"]:
         tables["visits"] = pl.concat([v.select(VISIT_COLUMNS).cast(VISIT_SCHEMA) for v in out["visits"]])
     if out["exp_targets"]:
@@ -220,3 +204,22 @@ def ingest_experiments(experiments: list, config: IngestConfig, base: Path | Non
     n_bad = sum(r.status != "ok" for r in report)
     log.info("ingested %d files (%d rejected)", len(report), n_bad)
     return IngestResult(tables=tables, report=report)
+
+
+def run_ingest(sources: list[tuple[str | Path, str]], out: dict[str, str | Path], report_path: str | Path,
+               config: IngestConfig, base: Path | None = None, progress: bool = False) -> IngestResult:
+    """What the ``ingest`` stage runs: discover the experiments of every ``(folder, id prefix)`` source, ingest
+    them, write the tables of :data:`TABLES` to ``out[name]`` and the per-file report to ``report_path``."""
+    experiments = []
+    for folder, prefix in sources:
+        experiments += discover_experiments(folder, prefix=prefix)
+    res = ingest_experiments(experiments, config, base=base, progress=progress)
+    with SamplesWriter(out["samples"]) as w:
+        w.write(res.tables["samples"])
+    for name in ("flights", "visits", "exp_targets", "pilot_plans"):
+        write_table(res.tables[name], out[name], name)
+    ok = [r for r in res.report if r.status == "ok"]
+    write_json({"n_files": len(res.report), "n_ok": len(ok), "n_rejected": res.n_rejected,
+                "n_experiments": res.tables["flights"]["experiment_id"].n_unique(),
+                "files": [r.as_dict() for r in res.report]}, report_path)
+    return res

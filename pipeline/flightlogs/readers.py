@@ -1,23 +1,27 @@
-"""``read_log``: detect the format, read, canonicalise."""
+"""``read_log``: detect the format, read the log in blocks, canonicalise it with the one canonicaliser."""
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from pipeline.errors import FlightLogError
 from pipeline.flightlogs.binlogs import read_mcap, read_ulog
+from pipeline.flightlogs.blocks import BLOCK_ROWS
+from pipeline.flightlogs.canon import Restart, canonicalise_blocks
 from pipeline.flightlogs.config import CanonConfig
-from pipeline.flightlogs.core import Flight, RawLog, canonicalise
-from pipeline.flightlogs.csvlogs import read_airdata, read_dji_csv, read_euroc, read_tum
+from pipeline.flightlogs.core import Flight, RawLog
+from pipeline.flightlogs.csvlogs import Blocks, airdata_blocks, dji_csv_blocks, euroc_blocks, tum_blocks
 from pipeline.flightlogs.detect import FORMATS, detect_format
 
-__all__ = ["read_raw", "read_log"]
+__all__ = ["iter_raw", "read_raw", "read_log"]
 
-_READERS = {"airdata": read_airdata, "dji_csv": read_dji_csv, "euroc": read_euroc, "tum": read_tum,
-            "ulog": read_ulog}
+_TEXT = {"airdata": airdata_blocks, "dji_csv": dji_csv_blocks, "euroc": euroc_blocks, "tum": tum_blocks}
 
 
-def read_raw(path: str | Path, format: str | None = None, *, mcap_topic: str | None = None) -> RawLog:
-    """Read a log into SI arrays (no resampling). ``format`` overrides content detection."""
+def iter_raw(path: str | Path, format: str | None = None, *, mcap_topic: str | None = None,
+             block_rows: int | None = BLOCK_ROWS) -> Blocks:
+    """A log's raw rows in SI units as ``(RawLog block, is_last)`` in file order: CSV logs in blocks of
+    ``block_rows`` rows (None: one block), TUM, MCAP and ULog as one block. ``format`` overrides detection."""
     path = Path(path)
     if not path.is_file():
         raise FlightLogError(f"{path}: no such file")
@@ -25,17 +29,36 @@ def read_raw(path: str | Path, format: str | None = None, *, mcap_topic: str | N
         raise FlightLogError(f"{path}: unknown format {format!r} (expected one of {', '.join(FORMATS)})")
     fmt = format or detect_format(path)
     if fmt == "mcap":
-        return read_mcap(path, topic=mcap_topic)
-    return _READERS[fmt](path)
+        return iter([(read_mcap(path, topic=mcap_topic), True)])
+    if fmt == "ulog":
+        return iter([(read_ulog(path), True)])
+    return _TEXT[fmt](path, block_rows)
+
+
+def read_raw(path: str | Path, format: str | None = None, *, mcap_topic: str | None = None) -> RawLog:
+    """The whole log's raw rows in SI arrays (no resampling), as one block."""
+    ((raw, _),) = list(iter_raw(path, format, mcap_topic=mcap_topic, block_rows=None))
+    return raw
 
 
 def read_log(path: str | Path, format: str | None = None, *, config: CanonConfig | None = None,
-             origin: tuple[float, float, float] | None = None, flight_id: str | None = None) -> Flight:
-    """Read and canonicalise one flight log.
+             origin: tuple[float, float, float] | None = None, flight_id: str | None = None,
+             mcap_topic: str | None = None, block_rows: int | None = BLOCK_ROWS) -> Flight:
+    """Read and canonicalise one flight log -- the path every caller takes (the ``ingest`` stage, the CLI).
 
     Returns a :class:`Flight`: ``samples`` (polars, schema ``samples``: ENU metres about ``origin`` or the log's
-    first fix, resampled at ``config.rate_hz``) and ``meta`` (format, n_raw_rows, n_invalid_rows, duration_s,
-    origin, warnings, ...). Raises :class:`FlightLogError` naming the file and the row or column."""
+    first fix, resampled at ``config.rate_hz``) and ``meta`` (:class:`FlightMeta`). A large text log is read
+    and canonicalised in blocks (bounded working memory); a log that needs a whole-file view is read again as
+    one block (see :mod:`pipeline.flightlogs.canon`). ``mcap_topic`` overrides ``config.mcap_topic``. Raises
+    :class:`FlightLogError` naming the file and the row or column."""
     cfg = config or CanonConfig()
-    raw = read_raw(path, format, mcap_topic=cfg.mcap_topic)
-    return canonicalise(raw, cfg, origin=origin, flight_id=flight_id)
+    if mcap_topic is not None:
+        cfg = dataclasses.replace(cfg, mcap_topic=mcap_topic)
+
+    def run(br):
+        return canonicalise_blocks(iter_raw(path, format, mcap_topic=cfg.mcap_topic, block_rows=br), path, cfg,
+                                   origin=origin, flight_id=flight_id)
+    try:
+        return run(block_rows)
+    except Restart:
+        return run(None)

@@ -27,7 +27,7 @@ def _merge(starts, ends, t, max_gap):
 
 
 def _valid_xy(samples: pl.DataFrame):
-    s = samples.filter(pl.col("valid"))
+    s = samples.select("t", "x", "y", "vx", "vy", "valid").filter(pl.col("valid"))  # copies 5 columns, not 13
     return s["t"].to_numpy(), s["x"].to_numpy(), s["y"].to_numpy(), s
 
 
@@ -66,10 +66,11 @@ def dwell_points(samples: pl.DataFrame, config: VisitConfig) -> pl.DataFrame:
     slow = v < config.v_dwell
     # a grid gap (missing samples) splits a dwell
     dt = np.diff(t, prepend=t[0])
+    brk_dt = 1.5 * np.median(dt[1:]) if t.size > 1 else np.inf  # the flight's typical step (once, not per run)
     st, en = _runs(slow)
     keep = []
     for a, b in zip(st, en):
-        brk = np.flatnonzero(dt[a + 1:b] > 1.5 * np.median(np.diff(t)) if t.size > 1 else [])
+        brk = np.flatnonzero(dt[a + 1:b] > brk_dt)
         bounds = np.concatenate(([a], a + 1 + brk, [b]))
         for c, d in zip(bounds[:-1], bounds[1:]):
             if t[d - 1] - t[c] >= config.t_dwell:
@@ -81,13 +82,37 @@ def dwell_points(samples: pl.DataFrame, config: VisitConfig) -> pl.DataFrame:
 
 def cluster_dwells(points: np.ndarray, config: VisitConfig) -> np.ndarray:
     """Cluster dwell points (n, 2) across an experiment's flights: complete linkage, clusters no wider than
-    ``cluster_radius``. Returns labels 0..K-1 numbered by first appearance in ``points``."""
+    ``cluster_radius``. Returns labels 0..K-1 numbered by first appearance in ``points``.
+
+    A cluster no wider than r lies inside one connected component of the "closer than r" graph, and complete
+    linkage cut at r never merges across components (every cross pair is farther than r), so linkage runs per
+    component: the same partition as one global linkage, without its n^2 distance matrix."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
     n = points.shape[0]
-    if n == 0:
-        return np.zeros(0, np.int64)
-    if n == 1:
-        return np.zeros(1, np.int64)
-    lab = fcluster(linkage(points, method="complete"), t=config.cluster_radius, criterion="distance")
+    if n <= 1:
+        return np.zeros(n, np.int64)
+    uniq, inv = np.unique(points, axis=0, return_inverse=True)
+    if uniq.shape[0] < n:  # exact repeats are one point to complete linkage (distance 0, diameters unchanged)
+        lab = cluster_dwells(uniq, config)[inv.reshape(-1)]
+        _, first = np.unique(lab, return_index=True)
+        remap = np.empty(lab.max() + 1, np.int64)
+        remap[np.unique(lab)[np.argsort(first)]] = np.arange(first.size)
+        return remap[lab]
+    r = config.cluster_radius
+    pairs = cKDTree(points).query_pairs(r, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, comp = connected_components(graph, directed=False)
+    lab = np.empty(n, np.int64)
+    nxt = 0
+    order = np.argsort(comp, kind="stable")
+    for idx in np.split(order, np.flatnonzero(np.diff(comp[order])) + 1):
+        sub = np.ones(1, np.int64) if idx.size == 1 else \
+            fcluster(linkage(points[idx], method="complete"), t=r, criterion="distance")
+        lab[idx] = sub + nxt
+        nxt += int(sub.max()) + 1
     _, first = np.unique(lab, return_index=True)
     order = np.argsort(first)
     remap = np.empty(lab.max() + 1, np.int64)

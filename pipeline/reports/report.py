@@ -26,6 +26,7 @@ __all__ = [
     "planner_rows",
     "write_report",
     "write_page",
+    "write_latency_page",
 ]
 
 PACKAGES = (
@@ -198,7 +199,7 @@ def claims(head: dict, summary: dict, latency: dict) -> list[Claim]:
         Claim(
             "A new target is handled faster than re-running the GA–RF expert",
             "new targets are inserted online without re-running the optimiser",
-            f"median {fmt(a, 2)} ms vs {fmt(b, 1)} ms",
+            "median latencies: reports/timings/latency.md (measured on this machine)",
             None if a is None or b is None else a < b,
         )
     )
@@ -245,7 +246,8 @@ def write_report(path: str | Path, info: dict, tables: list[Table], figures: lis
         "",
         "## What was run",
         "",
-        f"- commit `{info['commit']}`, params.yaml sha256 `{info['params_sha256']}`",
+        f"- params.yaml sha256 `{info['params_sha256']}` (the commit and the measured latencies of this run: "
+        "reports/timings/latency.md -- kept out of this file so that it is the same on every run)",
         "- inputs (sha256, first 16 hex): " + ", ".join(f"`{k}` {v}" for k, v in info["inputs"].items()),
         "- packages: " + ", ".join(f"{k} {v}" for k, v in info["packages"].items()),
         "",
@@ -267,6 +269,23 @@ def write_report(path: str | Path, info: dict, tables: list[Table], figures: lis
     md += ["", "## Figures", ""]
     for f in figures:
         md += [f"### {f.title}", "", f"![{f.title}]({f.file})", "", f.caption, ""]
+    return write_text("\n".join(md), path)
+
+
+def write_latency_page(path: str | Path, info: dict, latency: dict) -> Path:
+    """The run-specific part of the report (untracked): the commit and the decision latencies measured here."""
+    rows = [[k.removesuffix("_ms"), fmt(v, 2)] for k, v in latency.items() if k.endswith("_ms")]
+    md = ["# Measured decision latencies (this machine, the last `dvc repro`)", "",
+          f"- commit `{info['commit']}`", "- medians in ms, from reports/timings/latency.json (evaluate_sim); "
+          "GA-RF's new-target latency is its re-run, the expert stage's solve time", "",
+          _table(["planner / phase", "ms"], rows) if rows else "not measured in this run", ""]
+    by_n = latency.get("by_n")
+    if by_n:
+        planners = [k for k in by_n["by_n"][0] if k != "N" and not k.endswith(("_lo", "_hi", "_n"))] \
+            if by_n["by_n"] else []
+        md += [f"## {by_n['label']} by N", "",
+               _table(["N"] + planners, [[str(r["N"])] + [fmt(r.get(p), 2) for p in planners] for r in by_n["by_n"]]),
+               ""]
     return write_text("\n".join(md), path)
 
 

@@ -4,10 +4,21 @@ from __future__ import annotations
 import logging
 import os
 import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
 
 from pipeline.config import load_params
+from pipeline.errors import ConfigError
 
 PARAMS_FILE = "params.yaml"  # the one source of knobs DVC tracks (tests may point it elsewhere)
+DVC_FILE = "dvc.yaml"        # the one place a stage's inputs and outputs are declared
+_ROOT_DVC = Path(__file__).resolve().parents[2] / "dvc.yaml"
+# Wall-clock measurements (solve and decision latencies) vary run to run, so they are not stage outputs: a stage
+# that measures writes them here, untracked by DVC and git, and every declared output stays byte-reproducible
+# (a fresh `dvc repro` of committed code leaves the tree clean). Readers treat a missing file as "not measured".
+TIMINGS = Path("reports/timings")
 
 
 def setup(stage: str, sections: tuple[str, ...]):
@@ -15,6 +26,43 @@ def setup(stage: str, sections: tuple[str, ...]):
     logging.basicConfig(level=logging.INFO, format=f"%(asctime)s {stage} %(levelname)s %(message)s",
                         stream=sys.stderr)
     return load_params(PARAMS_FILE, sections=sections)
+
+
+@dataclass(frozen=True)
+class StageIO:
+    """A stage's deps and outs (outs, metrics and plots) as ``dvc.yaml`` declares them. A stage names a file by
+    a path suffix (``io.dep("demos/plans.parquet")``, ``io.out("REPORT.md")``) and gets the declared path, so
+    paths are written once (in dvc.yaml) and a stage cannot read or write what its entry does not declare."""
+
+    stage: str
+    deps: tuple[str, ...]
+    outs: tuple[str, ...]
+
+    def _find(self, key: str, paths: tuple[str, ...], kind: str) -> Path:
+        hits = [p for p in paths if p == key or p.endswith("/" + key)]
+        if len(hits) != 1:
+            what = "no" if not hits else f"{len(hits)} ({', '.join(hits)})"
+            raise ConfigError(f"{DVC_FILE}: stage {self.stage!r} declares {what} {kind} matching {key!r}")
+        return Path(hits[0])
+
+    def dep(self, key: str) -> Path:
+        return self._find(key, self.deps, "dep")
+
+    def out(self, key: str) -> Path:
+        return self._find(key, self.outs, "out")
+
+
+def stage_io(stage: str) -> StageIO:
+    """The ``dvc.yaml`` entry of ``stage`` (the working directory's dvc.yaml, else the repository's)."""
+    path = Path(DVC_FILE) if Path(DVC_FILE).is_file() else _ROOT_DVC
+    entry = (yaml.safe_load(path.read_text()) or {}).get("stages", {}).get(stage)
+    if entry is None:
+        raise ConfigError(f"{path}: no stage {stage!r}")
+
+    def names(items):
+        return tuple(i if isinstance(i, str) else next(iter(i)) for i in items or ())
+    outs = names(entry.get("outs")) + names(entry.get("metrics")) + names(entry.get("plots"))
+    return StageIO(stage, names(entry.get("deps")), outs)
 
 
 def progress_disabled() -> bool:

@@ -1,12 +1,13 @@
 """Stage `evaluate_sim`: every planner on the same unseen test missions (plan level, new targets, closed loop).
 
-Reads  data/scenarios/*, data/demos/{plans,timings}.parquet (the expert's test-split plans and solve times),
-       models/worldmodel, models/qlearning/qtable.npz
-Writes data/eval/{sim_runs,sim_flights,sim_logs}.parquet, data/eval/timings.parquet (not cached: latencies
-       vary), reports/metrics/sim.json + sim_<planner>.json (one row per planner in `dvc metrics show`, the same
-       keys), reports/eval/headline.json (the proposed planner against each baseline), reports/eval/latency.json
-       (median latencies, not cached),
-       reports/plots/<metric>.csv (per-N tables), reports/eval/summary.json (every metric by N and planner)
+Reads  the deps dvc.yaml declares for it: data/scenarios/*, data/demos/plans.parquet (the expert's test-split
+       plans), models/worldmodel, models/qlearning/qtable.npz
+Writes its declared outs: data/eval/{sim_runs,sim_flights,sim_logs}.parquet, reports/metrics/sim.json +
+       sim_<planner>.json (one row per planner in `dvc metrics show`, the same keys),
+       reports/eval/headline.json (the proposed planner against each baseline), reports/plots/<metric>.csv
+       (per-N tables), reports/eval/summary.json (every metric by N and planner) -- all byte-reproducible;
+       and, untracked, the measured latencies in reports/timings/ (eval_timings.parquet, latency.json,
+       latency.csv; the GA-RF re-run latency is the expert stage's solve time from expert_solve.parquet)
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import polars as pl
 
 from pipeline.evaluation.simulated import PlannerSet, evaluate
 from pipeline.evaluation.summary import (
+    LATENCY_PLOT,
     PLOT_METRICS,
     by_n,
     headline,
@@ -28,16 +30,18 @@ from pipeline.evaluation.summary import (
 from pipeline.io import read_table, write_json, write_table, write_text
 from pipeline.scenarios import missions_from_tables
 from pipeline.schemas import schema
-from pipeline.stages.common import progress_disabled, setup
+from pipeline.stages.common import TIMINGS, progress_disabled, setup, stage_io
 
 
 def main() -> None:
     p = setup("evaluate_sim", ("evaluate_sim", "planner", "simulation", "expert"))
     cfg = p.evaluate_sim
-    tabs = {n: read_table(f"data/scenarios/{n}.parquet", n) for n in ("missions", "targets", "obstacles")}
+    io = stage_io("evaluate_sim")
+    tabs = {n: read_table(io.dep(f"{n}.parquet"), n) for n in ("missions", "targets", "obstacles")}
     test = missions_from_tables(tabs["missions"], tabs["targets"], tabs["obstacles"], split="test")
-    plans = read_table("data/demos/plans.parquet", "plans").filter(pl.col("planner") == "expert")
-    solve = dict(read_table("data/demos/timings.parquet", "timings").select("mission_id", "solve_s").iter_rows())
+    plans = read_table(io.dep("plans.parquet"), "plans").filter(pl.col("planner") == "expert")
+    solved = TIMINGS / "expert_solve.parquet"  # measured by the expert stage when it ran here (else NaN)
+    solve = dict(read_table(solved, "timings").select("mission_id", "solve_s").iter_rows()) if solved.exists() else {}
     n_of = {m.mission_id: m.n_targets for m in test}
     known = {
         mid: (
@@ -48,8 +52,8 @@ def main() -> None:
         for (mid,), grp in plans.filter(pl.col("mission_id").is_in(list(n_of))).group_by("mission_id")
     }
     pset = PlannerSet(
-        "models/worldmodel",
-        "models/qlearning/qtable.npz",
+        io.dep("models/worldmodel"),
+        io.dep("qtable.npz"),
         p.planner,
         p.expert.planner,
         p.simulation,
@@ -57,22 +61,27 @@ def main() -> None:
         known,
     )
     out = evaluate(test, pset, cfg, progress=not progress_disabled())
-    write_table(out["plans"], "data/eval/sim_runs.parquet", "sim_runs")
-    write_table(out["flights"], "data/eval/sim_flights.parquet", "sim_flights")
-    write_table(out["timings"], "data/eval/timings.parquet", "sim_timings")
+    write_table(out["plans"], io.out("sim_runs.parquet"), "sim_runs")
+    write_table(out["flights"], io.out("sim_flights.parquet"), "sim_flights")
     logs = out["logs"] if out["logs"] is not None else pl.from_arrow(schema("sim_log").empty_table())
-    write_table(logs, "data/eval/sim_logs.parquet", "sim_log")
+    write_table(logs, io.out("sim_logs.parquet"), "sim_log")
     for name, path, filt in metric_files(cfg.planners, cfg.filters):
-        write_json(planner_row(out["plans"], out["flights"], out["timings"], name, filt), path)
-    write_json(headline(out["plans"], out["flights"]), "reports/eval/headline.json")
-    write_json(latency_summary(out["timings"]), "reports/eval/latency.json")
+        write_json(planner_row(out["plans"], out["flights"], name, filt), io.out(path))
+    write_json(headline(out["plans"], out["flights"]), io.out("eval/headline.json"))
     tables = plot_tables(out["plans"], out["flights"], out["timings"], cfg.filters[0])
     summary = {}
     for name, (table, column, label) in PLOT_METRICS.items():
         t = by_n(tables[table], column, cfg.planners)
-        write_text(t.select("N", *cfg.planners).write_csv(), f"reports/plots/{name}.csv")
+        write_text(t.select("N", *cfg.planners).write_csv(), io.out(f"plots/{name}.csv"))
         summary[name] = {"label": label, "by_n": t.to_dicts()}
-    write_json(summary, "reports/eval/summary.json")
+    write_json(summary, io.out("eval/summary.json"))
+    # measured latencies: untracked (see pipeline.stages.common.TIMINGS)
+    write_table(out["timings"], TIMINGS / "eval_timings.parquet", "sim_timings")
+    table, column, label = LATENCY_PLOT
+    lat = by_n(tables[table], column, cfg.planners)
+    write_json({**latency_summary(out["timings"]), "by_n": {"label": label, "by_n": lat.to_dicts()}},
+               TIMINGS / "latency.json")
+    write_text(lat.select("N", *cfg.planners).write_csv(), TIMINGS / "latency.csv")
     logging.info("headline: %s", headline(out["plans"], out["flights"]))
 
 

@@ -7,15 +7,13 @@ from pipeline.expert.demonstrations import solve_missions
 from pipeline.io import read_table, write_table
 from pipeline.reports.expert import demonstrations_figure
 from pipeline.scenarios import missions_from_tables
-from pipeline.stages.common import progress_disabled, setup
-
-IN, OUT = "data/scenarios", "data/demos"
-FIGURE = "reports/figures/expert_demonstrations.png"
+from pipeline.stages.common import TIMINGS, progress_disabled, setup, stage_io
 
 
 def main() -> None:
     cfg = setup("expert", ("expert",)).expert
-    tables = {n: read_table(f"{IN}/{n}.parquet", n) for n in ("missions", "targets", "obstacles")}
+    io = stage_io("expert")
+    tables = {n: read_table(io.dep(f"scenarios/{n}.parquet"), n) for n in ("missions", "targets", "obstacles")}
     train = missions_from_tables(tables["missions"], tables["targets"], tables["obstacles"], split="train")
     test = missions_from_tables(tables["missions"], tables["targets"], tables["obstacles"], split="test")
     missions = train + (test if cfg.solve_test else [])
@@ -23,12 +21,13 @@ def main() -> None:
     out = solve_missions(missions, cfg.planner, cfg.seed, rate_hz=cfg.traj_rate_hz, n_jobs=cfg.n_jobs,
                          backend=cfg.backend, dask_scheduler=cfg.dask_scheduler, chunk_size=cfg.chunk_size,
                          progress=not progress_disabled())
-    for name in ("plans", "trajectories", "costs", "timings"):
-        write_table(out[name], f"{OUT}/{name}.parquet", name)
+    for name in ("plans", "trajectories", "costs"):
+        write_table(out[name], io.out(f"demos/{name}.parquet"), name)
+    write_table(out["timings"], TIMINGS / "expert_solve.parquet", "timings")  # wall clock: untracked
     c = out["costs"]
     # three training missions of increasing size: the figure of the README / report
     examples = [min(train, key=lambda m: abs(m.n_targets - n)) for n in (15, 30, 48)] if train else []
-    demonstrations_figure(examples, out["plans"], out["trajectories"], out["costs"], FIGURE)
+    demonstrations_figure(examples, out["plans"], out["trajectories"], out["costs"], io.out("expert_demonstrations.png"))
     logging.info("mean UAVs used %.2f, flagged UAVs %d, min separation %.1f m", c["n_uavs_used"].mean(),
                  c["n_flagged"].sum(), c["min_sep"].min())
 

@@ -15,34 +15,33 @@ from pathlib import Path
 import polars as pl
 
 from pipeline.io import read_table, write_table
-from pipeline.stages.common import setup, source_arg
+from pipeline.stages.common import setup, source_arg, stage_io
 from pipeline.symbols.features import flight_features, sim_features
-
-SAMPLES, FLIGHTS = Path("data/flights/samples.parquet"), Path("data/flights/flights.parquet")
-OUT = "data/features/{}.parquet"
-
 
 def _optional(path: Path, name: str) -> pl.DataFrame | None:
     return read_table(path, name) if path.exists() else None
 
 
 def main(source: str = "sim") -> None:
-    cfg = setup(f"features_{source}", ("features",)).features
+    io = stage_io(f"features_{source}")
     if source == "sim":
-        missions = read_table("data/scenarios/missions.parquet", "missions").filter(pl.col("split") == cfg.split)
-        sim = sim_features(read_table("data/demos/trajectories.parquet", "trajectories"), missions,
-                           read_table("data/scenarios/obstacles.parquet", "obstacles"), cfg)
-        write_table(sim, OUT.format("sim"), "segments")
+        p = setup("features_sim", ("features", "scenarios", "expert"))
+        cfg = p.features.resolved(p.scenarios, p.expert.planner)  # distance clips = the RF influence distances
+        missions = read_table(io.dep("missions.parquet"), "missions").filter(pl.col("split") == cfg.split)
+        sim = sim_features(read_table(io.dep("trajectories.parquet"), "trajectories"), missions,
+                           read_table(io.dep("obstacles.parquet"), "obstacles"), cfg)
+        write_table(sim, io.out("sim.parquet"), "segments")
         logging.info("sim: %d windows of %d missions", sim.height, sim["mission_or_flight_id"].n_unique())
         return
-    samples = _optional(SAMPLES, "samples")
-    flights = _optional(FLIGHTS, "flights")
+    cfg = setup("features_real", ("features",)).features
+    samples = _optional(io.dep("samples.parquet"), "samples")
+    flights = _optional(io.dep("flights.parquet"), "flights")
     if flights is not None:  # rejected files have no samples; keep the accepted ones' uav ids
         flights = flights.filter(pl.col("status") == "ok")
     real = flight_features(samples, cfg, flights)
-    write_table(real, OUT.format("real"), "segments")
+    write_table(real, io.out("real.parquet"), "segments")
     logging.info("real: %d windows of %d flights%s", real.height, real["mission_or_flight_id"].n_unique(),
-                 "" if samples is not None else f" ({SAMPLES} absent)")
+                 "" if samples is not None else " (no samples table)")
 
 
 if __name__ == "__main__":

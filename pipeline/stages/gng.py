@@ -15,27 +15,24 @@ import logging
 import sys
 
 from pipeline.io import read_table, write_json, write_table
-from pipeline.stages.common import setup, source_arg
+from pipeline.stages.common import setup, source_arg, stage_io
 from pipeline.symbols.features import REAL_FEATURES, SIM_FEATURES
 from pipeline.symbols.gng import fit_letters, save_gng
 
 FEATURES_OF = {"sim": SIM_FEATURES, "real": REAL_FEATURES}   # feature columns each model is fitted on
 
-FEATURES = "data/features/{}.parquet"
-MODEL = "models/gng/{}.npz"
-LETTERS = "data/symbols/segments_{}.parquet"
-SUMMARY = "reports/gng_{}.json"
 
 
 def main(source: str = "sim") -> None:
     cfg = setup(f"gng_{source}", ("gng",)).gng
-    path = FEATURES.format(source)
+    io = stage_io(f"gng_{source}")
+    path = io.dep(f"features/{source}.parquet")
     columns = FEATURES_OF[source]
     segments = read_table(path, "segments")
     model, lettered, summary = fit_letters(segments, columns, cfg.estimator(source), where=path)
-    save_gng(model, MODEL.format(source), feature_names=columns)
-    write_table(lettered, LETTERS.format(source), "segments")
-    write_json(summary, SUMMARY.format(source))
+    save_gng(model, io.out(f"gng/{source}.npz"), feature_names=columns)
+    write_table(lettered, io.out(f"segments_{source}.parquet"), "segments")
+    write_json(summary, io.out(f"gng_{source}.json"))
     if summary["fitted"]:
         logging.info("%s: %d windows -> %d nodes, %d edges, quantisation error %.4f (standardised)", source,
                      summary["n_samples"], summary["nodes"], summary["edges"], summary["quantisation_error"])

@@ -3,18 +3,16 @@ from __future__ import annotations
 
 import logging
 import shutil
-from pathlib import Path
 
 import numpy as np
 
 from pipeline.flightlogs.pilot_sim import generate
-from pipeline.stages.common import setup
-
-OUT = Path("data/interim/pilot_sim")
+from pipeline.stages.common import setup, stage_io
 
 
 def main() -> None:
     cfg = setup("pilot_sim", ("pilot_sim",)).pilot_sim
+    OUT = stage_io("pilot_sim").out("interim/pilot_sim")
     if OUT.exists():  # DVC removes outs before running; this keeps a manual run from leaving stale experiments
         shutil.rmtree(OUT)
     folders = generate(cfg, OUT, np.random.default_rng(cfg.seed))

@@ -15,17 +15,17 @@ import polars as pl
 from pipeline.baselines.qlearning import motion_windows, train
 from pipeline.io import read_table, write_json
 from pipeline.scenarios import missions_from_tables
-from pipeline.stages.common import setup
+from pipeline.stages.common import setup, stage_io
 from pipeline.worldmodel import WorldModel
 
-MODEL, SUMMARY = "models/qlearning/qtable.npz", "reports/qlearning.json"
 
 
 def main() -> None:
     p = setup("qlearning", ("qlearning", "expert", "worldmodel"))
-    tabs = {n: read_table(f"data/scenarios/{n}.parquet", n) for n in ("missions", "targets", "obstacles")}
-    plans = read_table("data/demos/plans.parquet", "plans").filter(pl.col("planner") == "expert")
-    wm = WorldModel.load("models/worldmodel")
+    io = stage_io("qlearning")
+    tabs = {n: read_table(io.dep(f"{n}.parquet"), n) for n in ("missions", "targets", "obstacles")}
+    plans = read_table(io.dep("plans.parquet"), "plans").filter(pl.col("planner") == "expert")
+    wm = WorldModel.load(io.dep("models/worldmodel"))
     split = p.worldmodel.split
     train_ms = missions_from_tables(tabs["missions"], tabs["targets"], tabs["obstacles"], split=split)
     routes_of = {
@@ -33,8 +33,8 @@ def main() -> None:
         for (mid,), grp in plans.group_by("mission_id")
     }
     windows = motion_windows(
-        read_table("data/symbols/segments_sim.parquet", "segments"),
-        read_table("data/demos/trajectories.parquet", "trajectories"),
+        read_table(io.dep("segments_sim.parquet"), "segments"),
+        read_table(io.dep("trajectories.parquet"), "trajectories"),
         plans,
         tabs["targets"],
         tabs["missions"].filter(pl.col("split") == split),
@@ -42,8 +42,8 @@ def main() -> None:
     model = train(
         train_ms, routes_of, windows, wm, p.qlearning, p.expert.planner, np.random.default_rng(p.qlearning.seed)
     )
-    model.save(MODEL)
-    write_json(model.summary, SUMMARY)
+    model.save(io.out("qtable.npz"))
+    write_json(model.summary, io.out("qlearning.json"))
     logging.info("Q-learning: %s", model.summary)
 
 

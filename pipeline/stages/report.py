@@ -1,11 +1,12 @@
 """Stage `report`: one PNG per paper figure, `reports/REPORT.md` and `reports/index.html`, from the
 evaluation tables and metrics (paper figure numbers, in their order of appearance).
 
-Reads  data/eval/{sim_runs,sim_flights,sim_logs}.parquet, reports/eval/{headline,latency}.json,
-       reports/eval/summary.json, data/scenarios/*, data/demos/{plans,trajectories,costs}.parquet,
-       models/worldmodel (Figs. 4, 5–8 are decisions of the planner on a logged mission)
+Reads  the deps dvc.yaml declares for it: data/eval/{sim_runs,sim_flights,sim_logs}.parquet,
+       reports/eval/{headline,summary}.json, data/scenarios/*, data/demos/{plans,trajectories,costs}.parquet,
+       models/worldmodel (Figs. 4, 5–8 are decisions of the planner on a logged mission),
        reports/eval/{belief,real}.json and their figures (Figs. 19-25, drawn by the real-flight stages)
-Writes reports/figures/fig*.png, reports/REPORT.md, reports/index.html
+Writes its declared outs reports/figures/fig*.png, reports/REPORT.md, reports/index.html (byte-reproducible),
+       and, untracked, reports/timings/latency.md: the measured latencies and the commit of this run
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from pipeline.reports.report import (
     fmt,
     planner_rows,
     run_info,
+    write_latency_page,
     write_page,
     write_report,
 )
@@ -48,20 +50,9 @@ from pipeline.reports.sim_figures import (
     trajectories_figure,
 )
 from pipeline.scenarios import missions_from_tables
-from pipeline.stages.common import setup
+from pipeline.stages.common import TIMINGS, setup, stage_io
 from pipeline.worldmodel import WorldModel
 
-FIG = Path("reports/figures")
-INPUTS = [
-    "data/scenarios/missions.parquet",
-    "data/demos/plans.parquet",
-    "models/worldmodel",
-    "models/qlearning/qtable.npz",
-    "data/eval/sim_runs.parquet",
-    "data/eval/sim_flights.parquet",
-    "data/flights/flights.parquet",
-]
-REAL = ("reports/eval/belief.json", "reports/eval/real.json")
 
 
 def _log(logs: pl.DataFrame, mid: int, planner: str) -> pl.DataFrame:
@@ -105,14 +96,17 @@ def _closest_approach_decision(planner, d, m, log: pl.DataFrame):
 def main() -> None:
     p = setup("report", ("evaluate_sim", "planner"))
     ev = p.evaluate_sim
-    tabs = {n: read_table(f"data/scenarios/{n}.parquet", n) for n in ("missions", "targets", "obstacles")}
+    io = stage_io("report")
+    FIG = io.out("fig02_ga_rf_solution.png").parent
+    tabs = {n: read_table(io.dep(f"{n}.parquet"), n) for n in ("missions", "targets", "obstacles")}
     ms = {m.mission_id: m for m in missions_from_tables(tabs["missions"], tabs["targets"], tabs["obstacles"])}
-    flights = read_table("data/eval/sim_flights.parquet", "sim_flights")
-    logs = read_table("data/eval/sim_logs.parquet", "sim_log")
-    head = json.loads(Path("reports/eval/headline.json").read_text())
-    latency = json.loads(Path("reports/eval/latency.json").read_text())
-    summary = json.loads(Path("reports/eval/summary.json").read_text())
-    demo = {n: read_table(f"data/demos/{n}.parquet", n) for n in ("plans", "trajectories", "costs")}
+    flights = read_table(io.dep("sim_flights.parquet"), "sim_flights")
+    logs = read_table(io.dep("sim_logs.parquet"), "sim_log")
+    head = json.loads(io.dep("eval/headline.json").read_text())
+    summary = json.loads(io.dep("eval/summary.json").read_text())
+    lat_file = TIMINGS / "latency.json"  # measured by evaluate_sim on this machine (untracked; absent = not measured)
+    latency = json.loads(lat_file.read_text()) if lat_file.exists() else {}
+    demo = {n: read_table(io.dep(f"demos/{n}.parquet"), n) for n in ("plans", "trajectories", "costs")}
     figs: list[Figure] = []
 
     # Fig. 2: a GA–RF solution of the largest test mission the expert solved
@@ -190,8 +184,8 @@ def main() -> None:
             Figure(
                 "figures/fig07_08_new_target.png",
                 "Figs. 7–8 — a new target",
-                f"Δ before/after and the plan before/after: the target joins one UAV's route in "
-                f"{after.latency_s * 1e3:.2f} ms, nothing else moves. Paper: insertion without re-running the "
+                "Δ before/after and the plan before/after: the target joins one UAV's route, nothing else moves "
+                "(decision latencies: reports/timings/latency.md). Paper: insertion without re-running the "
                 "optimiser, abnormality rises then settles.",
             )
         )
@@ -283,36 +277,34 @@ def main() -> None:
         "min_separation",
         "separation_violation",
         "makespan",
-        "latency",
     ]
     header = ["N", "planner", "completion [s]", "distance [m]", "division ARI", "order τ", "min sep [m]",
-              "violation [s]", "closed-loop makespan [s]", "plan latency [ms]"]
+              "violation [s]", "closed-loop makespan [s]"]
     rows = {}
     for name, path, filt in metric_files(ev.planners, ev.filters):
         label = PLANNER_LABELS.get(name, name) + (f" ({filt.upper()})" if name == "proposed" else "")
-        rows[label] = json.loads(Path(path).read_text())
+        rows[label] = json.loads(io.dep(path).read_text())
     tables = [
         Table("Headline numbers by planner", *planner_rows(rows),
               note="The rows of `dvc metrics show` (reports/metrics/sim*.json): plan level over every test mission "
-                   "(cost / expert's, km, ARI, Kendall τ, UAVs, median plan latency in ms on this machine); closed "
+                   "(cost / expert's, km, ARI, Kendall τ, UAVs); closed "
                    "loop over the flown subset (makespan, minimum separation, share of flights without a "
                    "separation violation, minimum obstacle clearance, position RMSE of the estimate)."),
         Table("The proposed planner against each baseline", ["metric", "value"],
               [[k, fmt(v)] for k, v in head.items()], note="reports/eval/headline.json"),
-        Table("Decision latency, median", ["planner / phase", "ms"],
-              [[k.removesuffix("_ms"), fmt(v, 2)] for k, v in latency.items()],
-              note="reports/eval/latency.json; measured on this machine, varies run to run"),
         Table("By number of targets", header, by_n_rows(summary, metrics, ev.planners),
               note="Means per N bucket (min sep: mean of each flight's minimum); 95 % intervals in "
                    "reports/eval/summary.json and the figures."),
     ]
-    real_tables, real_figs, real_claims = real_section(*(json.loads(Path(f).read_text()) for f in REAL))
+    real_tables, real_figs, real_claims = real_section(*(json.loads(io.dep(f).read_text())
+                                                         for f in ("eval/belief.json", "eval/real.json")))
     tables += real_tables
     figs += real_figs
     checks += real_claims
-    info = run_info(Path.cwd(), INPUTS)
-    write_report("reports/REPORT.md", info, tables, figs, checks)
-    write_page("reports/index.html", tables, figs, checks)
+    info = run_info(Path.cwd(), [d for d in io.deps if not d.startswith("pipeline/")])
+    write_report(io.out("REPORT.md"), info, tables, figs, checks)
+    write_page(io.out("index.html"), tables, figs, checks)
+    write_latency_page(TIMINGS / "latency.md", info, latency)
     logging.info(
         "report: %d figures, %d claims (%d did not hold)",
         len(figs),

@@ -12,25 +12,24 @@ import logging
 
 from pipeline.io import read_table, write_json
 from pipeline.reports.figures import worldmodel_figures
-from pipeline.stages.common import setup
+from pipeline.stages.common import setup, stage_io
 from pipeline.worldmodel import Demonstrations, WorldModel, headline, summary
 
-MODEL, FIGURES = "models/worldmodel", "reports/figures"
-METRICS, DETAILS = "reports/metrics/worldmodel.json", "reports/worldmodel.json"   # headline / every number
 
 
 def main() -> None:
     cfg = setup("worldmodel", ("worldmodel",)).worldmodel
-    demos = Demonstrations(missions=read_table("data/scenarios/missions.parquet", "missions"),
-                           targets=read_table("data/scenarios/targets.parquet", "targets"),
-                           plans=read_table("data/demos/plans.parquet", "plans"))
-    letters = read_table("data/symbols/segments_sim.parquet", "segments")
+    io = stage_io("worldmodel")
+    demos = Demonstrations(missions=read_table(io.dep("missions.parquet"), "missions"),
+                           targets=read_table(io.dep("targets.parquet"), "targets"),
+                           plans=read_table(io.dep("plans.parquet"), "plans"))
+    letters = read_table(io.dep("segments_sim.parquet"), "segments")
     wm = WorldModel.fit(demos, letters, cfg)
-    wm.save(MODEL)
-    worldmodel_figures(wm, FIGURES, cfg.fig_top_k)
+    wm.save(io.out("models/worldmodel"))
+    worldmodel_figures(wm, io.out("worldmodel_a_qused_given_nbucket.png").parent, cfg.fig_top_k)
     metrics = summary(wm)
-    write_json(metrics, DETAILS)
-    write_json(headline(metrics), METRICS)
+    write_json(metrics, io.out("reports/worldmodel.json"))
+    write_json(headline(metrics), io.out("metrics/worldmodel.json"))
     logging.info("dictionary sizes %s; %d missions, %d tours, %d legs", metrics["dictionary_sizes"],
                  metrics["n_missions"], metrics["n_tours"], metrics["n_legs"])
 

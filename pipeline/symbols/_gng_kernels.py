@@ -139,26 +139,47 @@ def gng_pass(X, order, nodes, error, ages, state, max_nodes, lam, eps_b0, eps_b1
     return total
 
 
+_ROWS = 128  # rows per block of the batch kernels (the block's distances stay in L1/L2)
+
+
+@numba.njit(cache=True, nogil=True)
+def _block_d2(X, a, b, nT, out):
+    """out[r, j] = ||X[a + r] - node j||^2 for the rows a..b-1, with ``nT`` the nodes transposed (dim, n).
+    Per (r, j) the same operations in the same order as the row-wise loop (0.0, then += t*t for k = 0..dim-1),
+    so the distances are bit-identical to it; the inner loop runs over nodes (contiguous: vectorised)."""
+    dim, n = nT.shape
+    for r in range(b - a):
+        for j in range(n):
+            out[r, j] = 0.0
+        for k in range(dim):
+            xk = X[a + r, k]
+            for j in range(n):
+                t = xk - nT[k, j]
+                out[r, j] += t * t
+
+
 @numba.njit(cache=True, nogil=True, parallel=True)
 def nearest_node(X, nodes):
-    """Index of the nearest node and the squared distance to it, for every row of ``X``."""
-    m, dim = X.shape
+    """Index of the nearest node (ties to the lower index) and the squared distance to it, for every row."""
+    m = X.shape[0]
     n = nodes.shape[0]
+    nT = np.ascontiguousarray(nodes.T)
     idx = np.empty(m, dtype=np.int64)
     d2 = np.empty(m, dtype=np.float64)
-    for i in numba.prange(m):
-        best = np.inf
-        bj = 0
-        for j in range(n):
-            dist = 0.0
-            for k in range(dim):
-                t = X[i, k] - nodes[j, k]
-                dist += t * t
-            if dist < best:
-                best = dist
-                bj = j
-        idx[i] = bj
-        d2[i] = best
+    for blk in numba.prange((m + _ROWS - 1) // _ROWS):
+        a = blk * _ROWS
+        b = min(m, a + _ROWS)
+        dist = np.empty((b - a, n))
+        _block_d2(X, a, b, nT, dist)
+        for r in range(b - a):
+            best = np.inf
+            bj = 0
+            for j in range(n):
+                if dist[r, j] < best:
+                    best = dist[r, j]
+                    bj = j
+            idx[a + r] = bj
+            d2[a + r] = best
     return idx, d2
 
 
@@ -182,60 +203,49 @@ def squared_distances(X, nodes):
 def two_nearest(X, nodes):
     """Nearest and second-nearest node of every row of ``X`` (ties to the lower index, as in the GNG step)
     and the two squared distances."""
-    m, dim = X.shape
+    m = X.shape[0]
     n = nodes.shape[0]
+    nT = np.ascontiguousarray(nodes.T)
     s1 = np.empty(m, dtype=np.int64)
     s2 = np.empty(m, dtype=np.int64)
     d1 = np.empty(m, dtype=np.float64)
     d2 = np.empty(m, dtype=np.float64)
-    for i in numba.prange(m):              # rows are independent: same result on any thread count
-        b1 = np.inf
-        b2 = np.inf
-        j1 = -1
-        j2 = -1
-        for j in range(n):
-            dist = 0.0
-            for k in range(dim):
-                t = X[i, k] - nodes[j, k]
-                dist += t * t
-            if dist < b1:
-                b2 = b1
-                j2 = j1
-                b1 = dist
-                j1 = j
-            elif dist < b2:
-                b2 = dist
-                j2 = j
-        s1[i] = j1
-        s2[i] = j2
-        d1[i] = b1
-        d2[i] = b2
+    for blk in numba.prange((m + _ROWS - 1) // _ROWS):  # rows are independent: same result on any thread count
+        a = blk * _ROWS
+        b = min(m, a + _ROWS)
+        dist = np.empty((b - a, n))
+        _block_d2(X, a, b, nT, dist)
+        for r in range(b - a):
+            b1 = np.inf
+            b2 = np.inf
+            j1 = -1
+            j2 = -1
+            for j in range(n):
+                dj = dist[r, j]
+                if dj < b1:
+                    b2 = b1
+                    j2 = j1
+                    b1 = dj
+                    j1 = j
+                elif dj < b2:
+                    b2 = dj
+                    j2 = j
+            s1[a + r] = j1
+            s2[a + r] = j2
+            d1[a + r] = b1
+            d2[a + r] = b2
     return s1, s2, d1, d2
 
 
 @numba.njit(cache=True, nogil=True, parallel=True)
 def assign_and_sum(X, nodes):
     """One Lloyd assignment: nearest node and squared distance of every row, and per-node sample sums/counts.
-    The assignment runs over rows in parallel; the sums are then added in row order, so the result does not
-    depend on the number of threads. (A partial-distance search with a warm start was measured 4x slower: it
-    defeats vectorisation.)"""
+    The assignment runs over row blocks in parallel; the sums are then added in row order, so the result does
+    not depend on the number of threads. (A partial-distance search with a warm start was measured 4x slower:
+    it defeats vectorisation.)"""
     m, dim = X.shape
     n = nodes.shape[0]
-    idx = np.empty(m, dtype=np.int64)
-    d2 = np.empty(m, dtype=np.float64)
-    for i in numba.prange(m):
-        best = np.inf
-        bj = 0
-        for j in range(n):
-            dist = 0.0
-            for k in range(dim):
-                t = X[i, k] - nodes[j, k]
-                dist += t * t
-            if dist < best:
-                best = dist
-                bj = j
-        idx[i] = bj
-        d2[i] = best
+    idx, d2 = nearest_node(X, nodes)
     sums = np.zeros((n, dim), dtype=np.float64)
     counts = np.zeros(n, dtype=np.int64)
     for i in range(m):

@@ -35,6 +35,7 @@ are over fixed-size chunks of rows.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,8 +59,10 @@ class FeatureConfig:
 
     window_s: float = param(2.0, gt=0, doc="window length w of simulated legs [s]")
     real_window_s: float = param(2.0, gt=0, doc="window length of real flights [s]")
-    d_clip_obs: float = param(50.0, gt=0, doc="obstacle distance clip d0 [m] (= d_min_obs + expert d0_obs)")
-    d_clip_uav: float = param(60.0, gt=0, doc="UAV distance clip d0 [m] (= d_min + expert d0_uav)")
+    d_clip_obs: float | None = param(None, gt=0, doc="obstacle distance clip [m]; null = the RF influence "
+                                     "distance, scenarios.d_min_obs + expert.planner.d0_obs")
+    d_clip_uav: float | None = param(None, gt=0, doc="UAV distance clip [m]; null = the RF influence distance, "
+                                     "scenarios.d_min + expert.planner.d0_uav")
     v_eps: float = param(0.5, gt=0, doc="below this speed the course is undefined (no heading change) [m/s]")
     real_v_eps: float = param(0.1, gt=0, doc="the same for real flights (indoor pilots fly at ~0.5 m/s) [m/s]")
     planner: str = param("expert", doc="planner whose trajectories are featurised")
@@ -68,6 +71,19 @@ class FeatureConfig:
 
     def __post_init__(self):
         check(self)
+
+    def resolved(self, scenarios=None, expert=None) -> "FeatureConfig":
+        """The clips that are null derived from a :class:`ScenarioConfig` and an :class:`ExpertConfig` (the
+        default ones when not given), so they follow the expert's influence distances."""
+        if self.d_clip_obs is not None and self.d_clip_uav is not None:
+            return self
+        from pipeline.expert.config import ExpertConfig
+        from pipeline.scenarios import ScenarioConfig
+
+        sc, ex = scenarios or ScenarioConfig(), expert or ExpertConfig()
+        return dataclasses.replace(
+            self, d_clip_obs=self.d_clip_obs if self.d_clip_obs is not None else sc.d_min_obs + ex.d0_obs,
+            d_clip_uav=self.d_clip_uav if self.d_clip_uav is not None else sc.d_min + ex.d0_uav)
 
 
 def empty_segments() -> pl.DataFrame:
@@ -256,7 +272,9 @@ def sim_features(trajectories: pl.DataFrame, missions: pl.DataFrame, obstacles: 
     ``trajectories``, ``missions``, ``obstacles``: tables of DESIGN §4 (only missions listed in
     ``missions`` are featurised — pass the training split to build the world model's inputs).
     Returns the ``segments`` columns (``letter`` null, ``v_z`` null), sorted by mission, UAV, leg, window.
+    Null distance clips are derived with :meth:`FeatureConfig.resolved` (default scenario and expert configs).
     """
+    config = config.resolved()
     keep = missions.select(pl.col("mission_id").cast(pl.Int64)).unique()
     tr = (trajectories.filter(pl.col("planner") == config.planner)
           .with_columns(pl.col("mission_id").cast(pl.Int64))

@@ -97,7 +97,20 @@ def test_report_figures_metrics_and_report_are_complete(reproduced):
     assert "nan" not in report.lower() and "## Claims that did not hold" in report
     head = report.split("## Headline numbers by planner", 1)[1].split("\n## ", 1)[0]
     assert sum(line.startswith("| ") for line in head.splitlines()) == 1 + len(rows)  # header + one row each
-    assert "## By number of targets" in report and "plan latency [ms]" in report
+    assert "## By number of targets" in report and "plan latency" not in report
+    latency = (repo / "reports/timings/latency.md").read_text()  # the measured part, untracked
+    assert "proposed_new_target" in latency and "commit `" in latency
+
+
+def test_rerunning_the_timed_stages_leaves_dvc_lock_unchanged(reproduced):
+    """Measured latencies are not stage outputs: re-running every stage that measures time gives byte-identical
+    outputs, so dvc.lock (hence `git status` after `make repro` on a fresh clone) does not change."""
+    repo, _, _ = reproduced
+    lock = (repo / "dvc.lock").read_bytes()
+    dvc(repo, "repro", "--force", "--single-item", "expert", "evaluate_sim", "report")
+    assert (repo / "dvc.lock").read_bytes() == lock
+    status = dvc(repo, "status")
+    assert "changed" not in status.stdout, status.stdout
     for p in pngs:
         assert f"figures/{p.name}" in report
     # `dvc metrics show` reads as a table a person can scan: one row per planner plus the real-flight row

@@ -96,10 +96,11 @@ def test_summaries(evaluated):
     # one metrics row per planner (and per extra filter), the same keys in every row
     files = metric_files(cfg.planners, cfg.filters)
     assert len({f for _, f, _ in files}) == len(cfg.planners) + len(cfg.filters) - 1
-    rows = [planner_row(out["plans"], out["flights"], out["timings"], p, f) for p, _, f in files]
+    rows = [planner_row(out["plans"], out["flights"], p, f) for p, _, f in files]
     assert all(tuple(r) == ROW_KEYS for r in rows)
     expert = rows[[p for p, _, _ in files].index("ga_rf")]
-    assert expert["cost_vs_expert"] == 1.0 and expert["division_ari"] == 1.0 and expert["plan_ms"] > 0
+    assert expert["cost_vs_expert"] == 1.0 and expert["division_ari"] == 1.0
+    assert not any(k.endswith("_ms") for k in ROW_KEYS)  # declared metrics carry no wall-clock numbers
 
 
 def test_closed_loop_subset_spreads_over_n(small_world):

@@ -1,17 +1,13 @@
-"""The hand-written fast paths of the streaming ingestion are exact: ENU equals pymap3d bit for bit (so far
-below the 1 mm requirement), unwrap equals numpy's, the block splitter equals the straightforward one, and
-the streamed output equals read_log also for off-grid (interpolated) logs, with and without an asl column."""
+"""The hand-written fast paths of the canonicaliser are exact: ENU equals pymap3d bit for bit (so far below the
+1 mm requirement), unwrap equals numpy's, the resampling kernels equal numpy's searchsorted / interp."""
 from __future__ import annotations
 
 import numpy as np
-import polars as pl
 import pymap3d
 import pytest
 
-from pipeline.flightlogs import read_log
-from pipeline.flightlogs.core import _enu, _interp_valid, grid_index, unwrap, wrap_pi
-from pipeline.flightlogs.stream import SamplesWriter, _blocks, _pieces, ingest_file
-from pipeline.io import read_table
+from pipeline.flightlogs._resample import interp_rows, valid_grid
+from pipeline.flightlogs.core import _enu, unwrap, wrap_pi
 from tests.flightlogs import writers as W
 
 
@@ -51,81 +47,31 @@ def test_unwrap_and_wrap_pi_match_numpy():
     np.testing.assert_array_equal(wrap_pi(big), ref)
 
 
-def test_grid_index_is_searchsorted_or_none():
-    tg = np.arange(100, 200) / 10.0
-    for off in (0, 1):
-        tv = np.concatenate((np.arange(100 - off, 200) / 10.0, [25.0]))
-        i = grid_index(tv, tg, off)
-        np.testing.assert_array_equal(i, np.searchsorted(tv, tg - 1e-6, side="left"))
-        np.testing.assert_array_equal(_interp_valid(tg, tv, 0.5, i), _interp_valid(tg, tv, 0.5))
-    shifted = tg + 0.05
-    assert grid_index(shifted, tg, 0) is None or np.array_equal(
-        grid_index(shifted, tg, 0), np.searchsorted(shifted, tg - 1e-6, side="left"))
-    assert grid_index(tg[:-1], tg, 0) is None
+def _valid_reference(tg, tv, gap_s):
+    """The definition: exactly on a raw stamp, or between two closer than gap_s (numpy searchsorted)."""
+    n = tv.shape[0]
+    i = np.searchsorted(tv, tg - 1e-6, side="left")
+    ic = np.minimum(i, n - 1)
+    exact = (i < n) & (np.abs(tv[ic] - tg) <= 1e-6)
+    inside = (i > 0) & (i < n) & ((tv[ic] - tv[np.maximum(i - 1, 0)]) <= gap_s)
+    return exact | inside
 
 
-def _reference_blocks(path, block_bytes):
-    """The straightforward splitter the streaming reader replaced (read, cut at the last newline, seek back)."""
-    with open(path, "rb") as fh:
-        fh.readline()
-        pending = None
-        while True:
-            chunk = fh.read(block_bytes)
-            if not chunk:
-                if pending is not None:
-                    yield pending, True
-                return
-            cut = chunk.rfind(b"\n")
-            if 0 <= cut < len(chunk) - 1:
-                fh.seek(cut + 1 - len(chunk), 1)
-                chunk = chunk[: cut + 1]
-            if pending is not None:
-                yield pending, False
-            pending = chunk
-
-
-@pytest.mark.parametrize("tail", [b"", b"\n", b"9,9,9"])
-@pytest.mark.parametrize("block", [7, 64, 100, 1000, 1 << 20])
-def test_blocks_equal_reference(tmp_path, tail, block, monkeypatch):
-    import pipeline.flightlogs.stream as S
-
-    monkeypatch.setattr(S, "_PIECE", 50)  # pieces smaller than the blocks, too
-    rng = np.random.default_rng(block)
-    lines = [",".join(str(int(v)) for v in rng.integers(0, 10 ** int(rng.integers(1, 12)), 3))
-             for _ in range(300)]
-    lines[40] = "x" * 250  # a line longer than some blocks
-    f = tmp_path / "b.csv"
-    f.write_bytes(b"a,b,c\n" + "\n".join(lines).encode() + (b"\n" if tail != b"\n" else b"") + tail)
-    got = [(bytes(b), last, b"".join(_pieces(b))) for b, last in _blocks(f, block)]
-    ref = list(_reference_blocks(f, block))
-    assert [(g[0], g[1]) for g in got] == ref
-    assert all(g[2] == g[0] for g in got)
-    for b, _ in _blocks(f, block):
-        ps = _pieces(b)
-        assert all(p.endswith(b"\n") for p in ps[:-1])
-        assert all(len(p) <= 50 or b"\n" not in p[:50] for p in ps)
-
-
-@pytest.mark.parametrize("asl", [True, False])
-@pytest.mark.parametrize("block", [3_000, 1 << 20])
-def test_stream_equals_read_log_off_grid(tmp_path, asl, block):
-    t, pos, vel, yaw = W.circle(duration=90.0, period=15.0)
-    t = t + np.random.default_rng(0).uniform(0.0, 0.04, t.size)  # jittered stamps: interpolated, not copied
-    keep = np.ones(t.size, bool)
-    keep[400:430] = False  # a gap longer than gap_s
-    df = W.airdata_frame(t[keep], pos[keep], vel[keep], yaw[keep], n_nofix=7)
-    if asl:
-        df = df.with_columns((pl.col("height_above_takeoff(feet)") + 55.0).alias("altitude_above_seaLevel(feet)"))
-    f = tmp_path / "j.csv"
-    df.write_csv(f)
-    out = tmp_path / "s.parquet"
-    with SamplesWriter(out) as w:
-        meta = ingest_file(f, w, block_bytes=block)
-    got = read_table(out, "samples")
-    ref = read_log(f)
-    assert got.drop("yaw").equals(ref.samples.drop("yaw"))
-    np.testing.assert_allclose(got["yaw"].to_numpy(), ref.samples["yaw"].to_numpy(), atol=1e-12)
-    assert meta.origin == ref.meta.origin and meta.n_samples == ref.meta.n_samples
+def test_resampling_kernels_equal_numpy_bit_for_bit():
+    rng = np.random.default_rng(1)
+    for trial in range(300):
+        tv = np.unique(np.round(np.cumsum(rng.exponential(0.1, int(rng.integers(1, 400)))), int(rng.integers(1, 4))))
+        if trial % 3 == 0:
+            tv = np.arange(tv.size) / 10.0          # on the grid
+        tg = np.arange(int(rng.integers(1, 500))) / 10.0 - (0.3 if trial % 2 else 0.0)
+        fp = rng.normal(size=(3, tv.size))
+        fp[0, ::7] = -0.0                            # signed zeros survive exactly as in numpy
+        if trial % 5 == 0:
+            fp[1, ::11] = np.inf                     # numpy's NaN retry rules
+        np.testing.assert_array_equal(valid_grid(tg, tv, 0.5), _valid_reference(tg, tv, 0.5))
+        out = interp_rows(tg, tv, fp)
+        for r in range(3):
+            np.testing.assert_array_equal(out[r].view(np.int64), np.interp(tg, tv, fp[r]).view(np.int64))
 
 
 def test_yaw_interval_is_half_open_minus_pi_to_pi():

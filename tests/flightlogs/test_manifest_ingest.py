@@ -225,3 +225,21 @@ def test_origin_comes_from_the_first_readable_flight_when_an_earlier_one_is_reje
     assert good.as_dict()["flight_id"] == "e/b_good.csv"
     fl = res.tables["flights"].filter(pl.col("status") == "ok")
     assert fl.height == 1 and fl["origin_lat"][0] == pytest.approx(W.ORIGIN[0], abs=1e-3)
+
+
+def test_cluster_dwells_per_component_equals_one_global_linkage():
+    from scipy.cluster.hierarchy import fcluster, linkage
+
+    rng = np.random.default_rng(4)
+    for trial in range(40):
+        centres = rng.uniform(0, 8, (int(rng.integers(1, 9)), 2))
+        pts = centres[rng.integers(0, len(centres), int(rng.integers(2, 120)))] + rng.normal(0, 0.35, (1, 2))
+        pts += rng.normal(0, float(rng.choice([0.05, 0.3, 0.6])), pts.shape)
+        if trial % 4 == 0:
+            pts[: pts.shape[0] // 2] = pts[0]  # exact duplicates (a flight repeated)
+        got = cluster_dwells(pts, VisitConfig(cluster_radius=1.0))
+        ref = fcluster(linkage(pts, method="complete"), t=1.0, criterion="distance")
+        # the same partition (labels may be numbered differently)
+        assert len(set(zip(got, ref))) == len(set(got)) == len(set(ref))
+        _, first = np.unique(got, return_index=True)
+        assert np.array_equal(np.sort(first), first[np.argsort(np.unique(got))])  # numbered by first appearance

@@ -1,0 +1,64 @@
+"""Resampling kernels of the canonicaliser (numba): which grid points raw samples cover, and linear
+interpolation of many columns with one shared index walk. Both equal their numpy definitions bit for bit
+(tested): ``valid_grid`` the searchsorted rule below, ``interp_rows`` ``np.interp`` row by row."""
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+__all__ = ["valid_grid", "interp_rows"]
+
+_EPS = 1e-6
+
+
+@numba.njit(cache=True, nogil=True)
+def valid_grid(tg: np.ndarray, tv: np.ndarray, gap_s: float) -> np.ndarray:
+    """Grid points covered by raw stamps ``tv`` (sorted, distinct): exactly on one (within 1e-6 s) or between
+    two closer than ``gap_s``. With ``i = searchsorted(tv, tg - 1e-6, "left")``: exact = i < n and
+    |tv[i] - tg| <= 1e-6; inside = 0 < i < n and tv[i] - tv[i-1] <= gap_s."""
+    n, m = tv.shape[0], tg.shape[0]
+    out = np.zeros(m, np.bool_)
+    i = 0
+    for k in range(m):
+        q = tg[k] - _EPS
+        while i < n and tv[i] < q:  # tg ascending: the insertion point only moves right
+            i += 1
+        if i < n:
+            if abs(tv[i] - tg[k]) <= _EPS:
+                out[k] = True
+            elif i > 0 and tv[i] - tv[i - 1] <= gap_s:
+                out[k] = True
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def interp_rows(tg: np.ndarray, tv: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """``np.interp(tg, tv, fp[r])`` for every row r of ``fp`` (k, n): the bracketing index is found once per
+    grid point, then numpy's arithmetic (its slope formula, the exact-hit and NaN rules) per row."""
+    n, m, k = tv.shape[0], tg.shape[0], fp.shape[0]
+    out = np.empty((k, m))
+    j = 0
+    for g in range(m):
+        x = tg[g]
+        while j < n - 1 and tv[j + 1] <= x:  # j: last index with tv[j] <= x
+            j += 1
+        if x < tv[0]:
+            for r in range(k):
+                out[r, g] = fp[r, 0]
+        elif x >= tv[n - 1]:
+            for r in range(k):
+                out[r, g] = fp[r, n - 1]
+        elif x == tv[j]:
+            for r in range(k):
+                out[r, g] = fp[r, j]
+        else:
+            dx = tv[j + 1] - tv[j]
+            for r in range(k):
+                slope = (fp[r, j + 1] - fp[r, j]) / dx
+                v = slope * (x - tv[j]) + fp[r, j]
+                if np.isnan(v):
+                    v = slope * (x - tv[j + 1]) + fp[r, j + 1]
+                    if np.isnan(v) and fp[r, j] == fp[r, j + 1]:
+                        v = fp[r, j]
+                out[r, g] = v
+    return out

@@ -1,0 +1,70 @@
+"""The one writer of ``samples`` Parquet files (the ``ingest`` stage, ``flyinf ingest``)."""
+from __future__ import annotations
+
+import contextlib
+from pathlib import Path
+
+import polars as pl
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from pipeline.io import atomic_path
+from pipeline.schemas import schema, validate
+
+__all__ = ["SamplesWriter", "ROW_GROUP"]
+
+ROW_GROUP = 1 << 20
+
+
+class SamplesWriter:
+    """Atomic, schema-validated Parquet writer of ``samples`` (dictionary only for flight_id, byte-stream-split
+    floats, LZ4 -- the same size as zstd level 1 on these byte-split floats for ~25 % less writer CPU).
+
+    Rows are buffered into row groups of exactly ``row_group`` rows, so the bytes depend only on the rows
+    written, not on how they were split into ``write`` calls (deterministic output for any block size)."""
+
+    def __init__(self, path: str | Path, row_group: int = ROW_GROUP):
+        self.path = Path(path)
+        self.schema = schema("samples")
+        self.row_group = row_group
+        self._stack = contextlib.ExitStack()
+        self._writer = None
+        self._pending: list[pa.Table] = []
+        self._n_pending = 0
+        self.n_rows = 0
+
+    def __enter__(self) -> "SamplesWriter":
+        tmp = self._stack.enter_context(atomic_path(self.path, ".parquet"))
+        floats = [f.name for f in self.schema if f.type == pa.float64()]
+        self._writer = self._stack.enter_context(pq.ParquetWriter(
+            tmp, self.schema, compression="lz4", use_dictionary=["flight_id"],
+            write_statistics=True, column_encoding={c: "BYTE_STREAM_SPLIT" for c in floats}))
+        return self
+
+    def write(self, data: pl.DataFrame | pa.Table) -> None:
+        s, n = 0, (data.height if isinstance(data, pl.DataFrame) else data.num_rows)
+        while s < n:  # converted and validated (cast) a row group at a time: bounded extra memory
+            m = min(self.row_group - self._n_pending, n - s)
+            part = data.slice(s, m)
+            part = part.to_arrow() if isinstance(part, pl.DataFrame) else part
+            self._pending.append(validate(part, self.schema, where=str(self.path)))
+            self._n_pending += m
+            s += m
+            if self._n_pending >= self.row_group:
+                self._flush(self.row_group)
+
+    def _flush(self, n: int) -> None:
+        buf = pa.concat_tables(self._pending) if len(self._pending) > 1 else self._pending[0]
+        part, rest = buf.slice(0, n), buf.slice(n)
+        self._writer.write_table(part, row_group_size=n)
+        self.n_rows += part.num_rows
+        self._pending = [rest] if rest.num_rows else []
+        self._n_pending = rest.num_rows
+
+    def __exit__(self, *exc):
+        if exc[0] is None:
+            if self._n_pending:
+                self._flush(self._n_pending)
+            if self.n_rows == 0:  # an empty table still has a valid footer and schema
+                self._writer.write_table(self.schema.empty_table())
+        return self._stack.__exit__(*exc)
