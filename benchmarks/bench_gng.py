@@ -1,13 +1,16 @@
-"""GrowingNeuralGas vs scikit-learn KMeans on 100,000 x 6 standardised motion features, 60 nodes / clusters.
+"""GrowingNeuralGas vs scikit-learn KMeans, 60 nodes / clusters, on two inputs of 100,000 standardised rows:
+100k x 6 demonstration motion features (data/features/sim.parquet) and 100k x 3 real-flight velocity windows
+(v, v_z, psi_dot of data/features/real.parquet, resampled with replacement when the flights have fewer windows --
+said so in the output).
 
-    python benchmarks/bench_gng.py               # features of the demonstrations (data/features/sim.parquet)
-    python benchmarks/bench_gng.py --synthetic   # Gaussian-mixture stand-in (labelled as such)
+    python benchmarks/bench_gng.py               # both inputs, from the pipeline's feature tables
+    python benchmarks/bench_gng.py --synthetic   # Gaussian-mixture stand-in for the 6-D case (labelled as such)
 
 Reports the quantisation error (mean squared distance of the samples to their nearest node / centre, the
 same function for both) and the fit time of both, as ratios GNG / KMeans measured in this run; GNG runs
 with the params.yaml defaults (online GNG + batch refinement), and the online GNG alone (refine=0) is
 printed for context.
-Targets: quantisation error ratio <= 1.05, GNG fit <= 2 s. The numba kernel is compiled (or loaded from the
+Targets: quantisation error ratio <= 1.05 and GNG fit time <= KMeans' (issue 10), on each input. The numba kernel is compiled (or loaded from the
 cache) by a warm-up fit before timing; fit times are the best of --repeat runs. Exit status 1 if a target
 is missed, 2 if the features are missing.
 """
@@ -28,12 +31,14 @@ from pipeline.symbols import GrowingNeuralGas  # noqa: E402
 from pipeline.symbols.gng import GNGConfig, quantisation_error  # noqa: E402
 
 SIM_COLUMNS = ["v", "psi_dot", "kappa", "rho", "d_obs_min", "d_uav_min"]
+REAL_COLUMNS = ["v", "v_z", "psi_dot"]
 
 
-def demonstration_features(path: Path, rows: int, rng: np.random.Generator) -> tuple[np.ndarray, str]:
+def demonstration_features(path: Path, rows: int, rng: np.random.Generator,
+                           columns=SIM_COLUMNS) -> tuple[np.ndarray, str]:
     from pipeline.io import read_table
 
-    X = read_table(path, "segments").select(SIM_COLUMNS).to_numpy().astype(np.float64)
+    X = read_table(path, "segments").select(columns).drop_nulls().to_numpy().astype(np.float64)
     if len(X) >= rows:
         idx = rng.choice(len(X), size=rows, replace=False)
         how = f"{rows} rows drawn without replacement from {len(X)} windows of {path}"
@@ -68,6 +73,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--synthetic", action="store_true", help="use a Gaussian-mixture stand-in")
     ap.add_argument("--features", default=str(ROOT / "data/features/sim.parquet"))
+    ap.add_argument("--real-features", default=str(ROOT / "data/features/real.parquet"))
     ap.add_argument("--rows", type=int, default=100_000)
     ap.add_argument("--nodes", type=int, default=60)
     ap.add_argument("--repeat", type=int, default=3, help="timed fits per method (best is reported)")
@@ -75,57 +81,59 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from sklearn.cluster import KMeans
 
+    cases = []
     rng = np.random.default_rng(args.seed)
     if args.synthetic:
-        X, how = synthetic_features(args.rows, rng)
+        cases.append(("6-D", *synthetic_features(args.rows, rng)))
     else:
-        path = Path(args.features)
-        if not path.exists():
-            print(f"bench_gng: {path} does not exist. Build the demonstration features first with "
-                  "`dvc repro features`, or run with --synthetic for a Gaussian-mixture stand-in.", file=sys.stderr)
-            return 2
-        X, how = demonstration_features(path, args.rows, rng)
-    std = X.std(axis=0)
-    std[~(std > 0)] = 1.0
-    X = np.ascontiguousarray((X - X.mean(axis=0)) / std)
+        for label, path, cols in (("6-D demonstrations", Path(args.features), SIM_COLUMNS),
+                                  ("3-D real velocity", Path(args.real_features), REAL_COLUMNS)):
+            if not path.exists():
+                print(f"bench_gng: {path} does not exist. Build the features first with `dvc repro`, or run "
+                      "with --synthetic for a Gaussian-mixture stand-in.", file=sys.stderr)
+                return 2
+            cases.append((label, *demonstration_features(path, args.rows, rng, cols)))
     cfg = GNGConfig()
-
-    def gng(**over):
-        kw = dict(max_nodes=args.nodes, lam=cfg.lam, eps_b=cfg.eps_b, eps_n=cfg.eps_n, a_max=cfg.a_max, alpha=cfg.alpha,
-                  d=cfg.d, passes=cfg.passes, max_epochs=cfg.max_epochs, tol=cfg.tol, anneal=cfg.anneal,
-                  refine=cfg.refine, utility_moves=cfg.utility_moves, random_state=args.seed)
-        return GrowingNeuralGas(**{**kw, **over}).fit(X)
-
-    def kmeans():
-        return KMeans(n_clusters=args.nodes, random_state=args.seed).fit(X)
-
     t = time.perf_counter()
-    GrowingNeuralGas(max_nodes=4, passes=1, random_state=0).fit(X[:500])
+    GrowingNeuralGas(max_nodes=4, passes=1, random_state=0).fit(cases[0][1][:500])
     warm = time.perf_counter() - t
-    t_gng, g = best_time(gng, args.repeat)
-    t_km, km = best_time(kmeans, args.repeat)
-    t_pure, pure = best_time(lambda: gng(refine=0), 1)
-    qe_gng = quantisation_error(X, g.cluster_centers_)
-    qe_km = quantisation_error(X, km.cluster_centers_)
-    qe_pure = quantisation_error(X, pure.cluster_centers_)
     threads = os.environ.get("OMP_NUM_THREADS", f"default ({os.cpu_count()} cores)")
     print("== bench_gng: GrowingNeuralGas vs sklearn KMeans")
-    print(f"data       : {how}")
-    print(f"             {X.shape[0]} x {X.shape[1]}, standardised with its own mean/std")
-    print(f"GNG        : {g.n_nodes_} nodes, {len(g.edges_)} edges, {g.n_iter_} online passes, {g.n_signals_} signals, "
-          f"{g.n_refine_} Lloyd iterations (GNGConfig defaults = params.yaml gng; max_nodes={args.nodes}); "
-          f"numba warm-up {warm:.2f} s")
-    print(f"KMeans     : {args.nodes} clusters, k-means++, n_init={km._n_init}, {km.n_iter_} Lloyd iterations "
-          f"(OpenMP threads: {threads})")
-    print(f"quant. err : GNG {qe_gng:.5f}  KMeans {qe_km:.5f}  ratio GNG/KMeans {qe_gng / qe_km:.3f}  "
-          f"(target <= 1.050)")
-    print(f"fit time   : GNG {t_gng:.3f} s  KMeans {t_km:.3f} s  ratio GNG/KMeans {t_gng / t_km:.2f}  "
-          f"(best of {args.repeat}; target GNG <= 2 s)")
-    print(f"for context: Fritzke's online GNG alone (refine=0): quant. err {qe_pure:.5f}, ratio {qe_pure / qe_km:.3f}, "
-          f"fit {t_pure:.3f} s (single run)")
-    ok_qe, ok_t = qe_gng / qe_km <= 1.05, t_gng <= 2.0
-    print(f"result     : quantisation error {'PASS' if ok_qe else 'FAIL'}, fit time {'PASS' if ok_t else 'FAIL'}")
-    return 0 if ok_qe and ok_t else 1
+    print(f"numba warm-up {warm:.2f} s; KMeans OpenMP threads: {threads}; fit times are the best of {args.repeat}, "
+          "GNG and KMeans alternating")
+    ok = True
+    for label, X, how in cases:
+        std = X.std(axis=0)
+        std[~(std > 0)] = 1.0
+        X = np.ascontiguousarray((X - X.mean(axis=0)) / std)
+
+        def gng(**over):
+            kw = dict(max_nodes=args.nodes, lam=cfg.lam, eps_b=cfg.eps_b, eps_n=cfg.eps_n, a_max=cfg.a_max,
+                      alpha=cfg.alpha, d=cfg.d, passes=cfg.passes, max_epochs=cfg.max_epochs, tol=cfg.tol,
+                      anneal=cfg.anneal, refine=cfg.refine, utility_moves=cfg.utility_moves, random_state=args.seed)
+            return GrowingNeuralGas(**{**kw, **over}).fit(X)
+
+        def kmeans():
+            return KMeans(n_clusters=args.nodes, random_state=args.seed).fit(X)
+
+        t_gng = t_km = np.inf
+        for _ in range(args.repeat):  # alternate, so both see the same machine load
+            a, g = best_time(gng, 1)
+            b, km = best_time(kmeans, 1)
+            t_gng, t_km = min(t_gng, a), min(t_km, b)
+        qe_gng = quantisation_error(X, g.cluster_centers_)
+        qe_km = quantisation_error(X, km.cluster_centers_)
+        print(f"-- {label}: {how}")
+        print(f"   {X.shape[0]} x {X.shape[1]}, standardised; GNG {g.n_nodes_} nodes, {g.n_iter_} online passes, "
+              f"{g.n_refine_} Lloyd iterations; KMeans k-means++, n_init={km._n_init}, {km.n_iter_} iterations")
+        print(f"   quant. err : GNG {qe_gng:.5f}  KMeans {qe_km:.5f}  ratio GNG/KMeans {qe_gng / qe_km:.3f}  "
+              f"(target <= 1.050)")
+        print(f"   fit time   : GNG {t_gng:.3f} s  KMeans {t_km:.3f} s  ratio GNG/KMeans {t_gng / t_km:.2f}  "
+              f"(target <= 1.00)")
+        ok_qe, ok_t = qe_gng / qe_km <= 1.05, t_gng <= t_km
+        print(f"   result     : quantisation error {'PASS' if ok_qe else 'FAIL'}, fit time {'PASS' if ok_t else 'FAIL'}")
+        ok = ok and ok_qe and ok_t
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

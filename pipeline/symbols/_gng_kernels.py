@@ -40,6 +40,13 @@ def gng_pass(X, order, nodes, error, ages, state, max_nodes, lam, eps_b0, eps_b1
     dim = X.shape[1]
     m = order.shape[0]
     total = 0.0
+    # the nodes transposed, kept in step with every write to ``nodes``: the winner search runs over nodes in
+    # the inner loop (vectorised), with the same operations per node as the row-wise loop (bit-identical)
+    nT = np.empty((dim, max_nodes))
+    for j in range(n):
+        for k in range(dim):
+            nT[k, j] = nodes[j, k]
+    dist = np.empty(max_nodes)
     for it in range(m):
         frac = it / m
         eps_b = eps_b0 + (eps_b1 - eps_b0) * frac
@@ -51,17 +58,21 @@ def gng_pass(X, order, nodes, error, ages, state, max_nodes, lam, eps_b0, eps_b1
         s1 = -1
         s2 = -1
         for j in range(n):
-            dist = 0.0
-            for k in range(dim):
-                t = x[k] - nodes[j, k]
-                dist += t * t
-            if dist < b1:
+            dist[j] = 0.0
+        for k in range(dim):
+            xk = x[k]
+            for j in range(n):
+                t = xk - nT[k, j]
+                dist[j] += t * t
+        for j in range(n):
+            dj = dist[j]
+            if dj < b1:
                 b2 = b1
                 s2 = s1
-                b1 = dist
+                b1 = dj
                 s1 = j
-            elif dist < b2:
-                b2 = dist
+            elif dj < b2:
+                b2 = dj
                 s2 = j
         total += b1
         # (3) age edges of s1, (5) move neighbours
@@ -71,10 +82,12 @@ def gng_pass(X, order, nodes, error, ages, state, max_nodes, lam, eps_b0, eps_b1
                 ages[j, s1] += 1
                 for k in range(dim):
                     nodes[j, k] += eps_n * (x[k] - nodes[j, k])
+                    nT[k, j] = nodes[j, k]
         # (4) error, (5) move winner
         error[s1] += b1
         for k in range(dim):
             nodes[s1, k] += eps_b * (x[k] - nodes[s1, k])
+            nT[k, s1] = nodes[s1, k]
         # (6) refresh / create edge s1-s2
         ages[s1, s2] = 0
         ages[s2, s1] = 0
@@ -93,6 +106,7 @@ def gng_pass(X, order, nodes, error, ages, state, max_nodes, lam, eps_b0, eps_b1
                     if j != last:
                         for k in range(dim):
                             nodes[j, k] = nodes[last, k]
+                            nT[k, j] = nodes[j, k]
                         error[j] = error[last]
                         for k in range(n):
                             ages[j, k] = ages[last, k]
@@ -121,6 +135,7 @@ def gng_pass(X, order, nodes, error, ages, state, max_nodes, lam, eps_b0, eps_b1
                 r = n
                 for k in range(dim):
                     nodes[r, k] = 0.5 * (nodes[q, k] + nodes[f, k])
+                    nT[k, r] = nodes[r, k]
                 ages[q, f] = -1
                 ages[f, q] = -1
                 ages[q, r] = 0
@@ -237,15 +252,88 @@ def two_nearest(X, nodes):
     return s1, s2, d1, d2
 
 
+_SAFE = 1e-9  # relative margin on the bounds: a row is skipped only when the bound clears it by this much
+
+
 @numba.njit(cache=True, nogil=True, parallel=True)
-def assign_and_sum(X, nodes):
-    """One Lloyd assignment: nearest node and squared distance of every row, and per-node sample sums/counts.
-    The assignment runs over row blocks in parallel; the sums are then added in row order, so the result does
-    not depend on the number of threads. (A partial-distance search with a warm start was measured 4x slower:
-    it defeats vectorisation.)"""
+def assign_and_sum(X, nodes, prev_nodes, idx, upper, lower, first):
+    """One Lloyd assignment -- nearest node (ties to the lower index) and squared distance of every row -- and
+    per-node sample sums/counts, with Hamerly's bounds (2010): ``upper[i]`` bounds the distance of row i to its
+    node ``idx[i]``, ``lower[i]`` its distance to every other node; after the nodes moved from ``prev_nodes``
+    the bounds grow / shrink by the moves, and a row whose upper bound stays below max(lower bound, half the
+    distance from its node to the nearest other node) keeps its node without a search (its squared distance is
+    recomputed exactly). ``first``: no bounds yet, search every row. Rows that tie or come within ``_SAFE`` of
+    a tie are searched, so the assignment and the distances are exactly those of a full search; the sums are
+    added in row order, so the result does not depend on the number of threads."""
     m, dim = X.shape
     n = nodes.shape[0]
-    idx, d2 = nearest_node(X, nodes)
+    nT = np.ascontiguousarray(nodes.T)
+    d2 = np.empty(m, dtype=np.float64)
+    drift = np.zeros(n)
+    half = np.full(n, np.inf)   # half the distance from each node to its nearest other node
+    max_drift = 0.0
+    if not first:
+        for j in range(n):
+            s = 0.0
+            for k in range(dim):
+                t = nodes[j, k] - prev_nodes[j, k]
+                s += t * t
+            drift[j] = np.sqrt(s)
+            max_drift = max(max_drift, drift[j])
+        for j in range(n):
+            for q in range(j + 1, n):
+                s = 0.0
+                for k in range(dim):
+                    t = nodes[j, k] - nodes[q, k]
+                    s += t * t
+                h = 0.5 * np.sqrt(s)
+                if h < half[j]:
+                    half[j] = h
+                if h < half[q]:
+                    half[q] = h
+    for blk in numba.prange((m + _ROWS - 1) // _ROWS):
+        a = blk * _ROWS
+        b = min(m, a + _ROWS)
+        dist = np.empty(n)
+        for i in range(a, b):
+            if not first:
+                c = idx[i]
+                u = upper[i] + drift[c]
+                lo = lower[i] - max_drift
+                z = max(lo, half[c])
+                s = 0.0
+                for k in range(dim):
+                    t = X[i, k] - nodes[c, k]
+                    s += t * t
+                u = np.sqrt(s)  # tightened: the exact distance to the current node
+                if u < z * (1.0 - _SAFE):
+                    d2[i] = s
+                    upper[i] = u
+                    lower[i] = lo
+                    continue
+            # full search (the same operations as nearest_node)
+            for j in range(n):
+                dist[j] = 0.0
+            for k in range(dim):
+                xk = X[i, k]
+                for j in range(n):
+                    t = xk - nT[k, j]
+                    dist[j] += t * t
+            b1 = np.inf
+            b2 = np.inf
+            j1 = 0
+            for j in range(n):
+                dj = dist[j]
+                if dj < b1:
+                    b2 = b1
+                    b1 = dj
+                    j1 = j
+                elif dj < b2:
+                    b2 = dj
+            idx[i] = j1
+            d2[i] = b1
+            upper[i] = np.sqrt(b1)
+            lower[i] = np.sqrt(b2)
     sums = np.zeros((n, dim), dtype=np.float64)
     counts = np.zeros(n, dtype=np.int64)
     for i in range(m):
@@ -253,4 +341,4 @@ def assign_and_sum(X, nodes):
         counts[bj] += 1
         for k in range(dim):
             sums[bj, k] += X[i, k]
-    return idx, d2, sums, counts
+    return d2, sums, counts

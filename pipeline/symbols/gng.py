@@ -306,20 +306,30 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
     def _lloyd(self, Z: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, float, int]:
         """At most ``refine`` Lloyd iterations from ``C`` (updated in place), stopping once the assignment is
         stable or an iteration improves the quantisation error by less than ``_LLOYD_RTOL``; a node that wins no
-        sample is moved onto the worst-quantised sample. Returns (C, SSE of C, iterations)."""
+        sample is moved onto the worst-quantised sample. Returns (C, SSE of C, iterations). The assignment
+        carries Hamerly bounds from one iteration to the next (exact: the same labels as a full search)."""
         prev = None
         last = np.inf
+        m = Z.shape[0]
+        labels = np.zeros(m, np.int64)
+        upper, lower = np.empty(m), np.empty(m)
+        C_prev = C.copy()
+        first = True
         for it in range(1, self.refine + 1):
-            labels, d2, sums, count = assign_and_sum(Z, C)
+            d2, sums, count = assign_and_sum(Z, C, C_prev, labels, upper, lower, first)
+            first = False
             sse = float(d2.sum())
             empty = np.flatnonzero(count == 0)
-            if empty.size and self._relocate(Z, C, d2, empty):
-                prev, last = None, np.inf
-                continue
+            if empty.size:
+                C_prev = C.copy()
+                if self._relocate(Z, C, d2, empty):
+                    prev, last = None, np.inf
+                    continue
             if prev is not None and (np.array_equal(labels, prev) or sse > (1.0 - _LLOYD_RTOL) * last):
                 return C, sse, it
-            prev, last = labels, sse
+            prev, last = labels.copy(), sse
             full = count > 0
+            C_prev = C.copy()
             C[full] = sums[full] / count[full, None]
         return C, float(nearest_node(Z, C)[1].sum()), self.refine
 

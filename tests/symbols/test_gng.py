@@ -384,3 +384,27 @@ def test_config_validation_and_estimator_factory():
         GNGConfig(eps_b=0.0)
     with pytest.raises(ConfigError, match="source"):
         cfg.estimator("other")
+
+
+def test_bounded_lloyd_assignment_is_the_full_search():
+    """Hamerly bounds carried across Lloyd iterations skip rows, never change a label or a distance (ties and
+    duplicate rows included)."""
+    from pipeline.symbols._gng_kernels import assign_and_sum, nearest_node
+
+    rng = np.random.default_rng(5)
+    X = np.round(rng.normal(size=(3000, 3)), 1)        # coarse grid: many exact ties and duplicate rows
+    C = X[rng.choice(len(X), 25, replace=False)].copy()
+    labels, upper, lower = np.zeros(len(X), np.int64), np.empty(len(X)), np.empty(len(X))
+    prev = C.copy()
+    for it in range(12):
+        d2, sums, counts = assign_and_sum(X, C, prev, labels, upper, lower, it == 0)
+        ref_idx, ref_d2 = nearest_node(X, C)
+        np.testing.assert_array_equal(labels, ref_idx)
+        np.testing.assert_array_equal(d2, ref_d2)
+        np.testing.assert_array_equal(counts, np.bincount(ref_idx, minlength=len(C)))
+        np.testing.assert_allclose(sums, np.stack([X[ref_idx == j].sum(0) for j in range(len(C))]), atol=1e-9)
+        prev = C.copy()
+        moved = rng.random(len(C)) < 0.5
+        C[moved] += rng.normal(0, 0.05 if it % 3 else 0.5, (moved.sum(), 3))  # small and large moves
+        if it == 6:
+            C[3] = C[4]                                  # two nodes on top of each other
