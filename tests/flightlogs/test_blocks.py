@@ -27,7 +27,8 @@ def _gappy_frame():
 
 def _same(a, b):
     assert a.samples.drop("yaw").equals(b.samples.drop("yaw"))
-    np.testing.assert_allclose(a.samples["yaw"].to_numpy(), b.samples["yaw"].to_numpy(), atol=1e-12)
+    d = a.samples["yaw"].to_numpy() - b.samples["yaw"].to_numpy()  # as angles: -pi and pi - 1 ulp agree
+    np.testing.assert_allclose(np.angle(np.exp(1j * d[~np.isnan(d)])), 0.0, atol=1e-12)
     assert a.samples["yaw"].is_null().equals(b.samples["yaw"].is_null())
     for k in ("format", "n_raw_rows", "n_invalid_rows", "n_duplicate_rows", "n_backwards_rows", "n_rows_kept",
               "duration_s", "origin", "n_samples", "n_valid_samples", "t0_utc", "warnings"):

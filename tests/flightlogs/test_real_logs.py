@@ -73,3 +73,14 @@ def test_ros2_nav2_mcap(shared_data):
     # an explicit topic of another accepted type
     amcl = read_raw(path, mcap_topic="/amcl_pose")
     assert amcl.n_raw_rows == 135 and amcl.vx is None
+
+
+def test_dji_air2s_in_blocks_equals_one_block(shared_data):
+    """The real export read in 1000-row blocks (what a large log gets) gives exactly the one-block result."""
+    path = shared_data / "real" / "dji_air2s_airdata.csv"
+    whole, blocks = read_log(path, block_rows=None), read_log(path, block_rows=1000)
+    assert blocks.samples.drop("yaw").equals(whole.samples.drop("yaw"))
+    d = blocks.samples["yaw"].to_numpy() - whole.samples["yaw"].to_numpy()  # as angles: -pi and pi - 1 ulp agree
+    np.testing.assert_allclose(np.angle(np.exp(1j * d[~np.isnan(d)])), 0.0, atol=1e-12)
+    assert blocks.samples["yaw"].is_null().equals(whole.samples["yaw"].is_null())
+    assert blocks.meta == whole.meta

@@ -1,0 +1,43 @@
+"""Stage I/O is declared once, in dvc.yaml: stages look their paths up there and cannot use undeclared ones."""
+from __future__ import annotations
+
+import pytest
+import yaml
+
+from pipeline.errors import ConfigError
+from pipeline.stages import common
+from pipeline.stages.common import stage_io
+
+FOUNDATION = ("pipeline/schemas.py", "pipeline/io.py", "pipeline/config.py", "pipeline/params.py",
+              "pipeline/errors.py", "pipeline/stages/common.py")
+
+
+def test_lookup_by_suffix_and_undeclared_paths_are_errors(tmp_path, monkeypatch):
+    (tmp_path / "dvc.yaml").write_text(yaml.safe_dump({"stages": {"s": {
+        "cmd": "x", "deps": ["data/a/plans.parquet", "models/m"],
+        "outs": ["reports/eval/real.json", {"data/b/t.parquet": {"cache": False}}],
+        "metrics": [{"reports/metrics/real.json": {"cache": False}}]}}}))
+    monkeypatch.chdir(tmp_path)
+    io = stage_io("s")
+    assert str(io.dep("plans.parquet")) == "data/a/plans.parquet" and str(io.dep("models/m")) == "models/m"
+    assert str(io.out("t.parquet")) == "data/b/t.parquet"
+    assert str(io.out("metrics/real.json")) == "reports/metrics/real.json"
+    with pytest.raises(ConfigError, match=r"stage 's' declares 2 .*real\.json"):
+        io.out("real.json")  # ambiguous
+    with pytest.raises(ConfigError, match=r"stage 's' declares no dep matching 'costs.parquet'"):
+        io.dep("costs.parquet")
+    with pytest.raises(ConfigError, match="no stage 'nope'"):
+        stage_io("nope")
+
+
+def test_every_stage_lists_the_foundation_modules():
+    spec = yaml.safe_load(common._ROOT_DVC.read_text())
+    for name, st in spec["stages"].items():
+        missing = [f for f in FOUNDATION if f not in st["deps"]]
+        assert not missing, (name, missing)
+
+
+def test_no_timing_output_is_declared():
+    """Wall-clock numbers vary run to run: no declared output may hold them (a fresh repro keeps dvc.lock)."""
+    text = common._ROOT_DVC.read_text()
+    assert "timings" not in text and "latency" not in text
