@@ -9,10 +9,11 @@ SMOKEDIR ?= .smoke
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+# constraints.txt pins the exact versions that produced dvc.lock: a fresh machine reproduces it byte for byte
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e '.[dev]'
+	$(BIN)/python -m pip install -q -c constraints.txt -e '.[dev]'
 	touch $(STAMP)
 
 ## the whole pipeline on the default (paper-scale) parameters

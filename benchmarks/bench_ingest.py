@@ -3,10 +3,11 @@
 The input is ``../shared/data/real/dji_air2s_airdata.csv`` (a DJI Air 2S AirData export: 46 columns, every column
 of the real file, ~340 bytes a row) repeated until it has N rows (default 10 million, ~3.4 GB), each copy shifted
 in time so the stamps keep increasing. Each pipeline runs in a fresh process:
-  * read_log: ``read_log`` (the one canonicaliser, the file read in blocks) and the samples written with
-    ``SamplesWriter`` -- exactly what ``flyinf ingest`` runs;
+  * read_log: ``read_log`` (the one canonicaliser, the file read in blocks; the library call, which returns the
+    whole flight in memory) and the samples written with ``SamplesWriter``;
   * ingest stage: ``run_ingest``, the function ``dvc repro ingest`` runs, on a folder holding the file as a
-    single-UAV experiment (reads, canonicalises, hashes the file, detects dwells, writes the five tables);
+    single-UAV experiment (reads, canonicalises, hashes the file, detects dwells, writes the five tables); its
+    per-flight path (``read_log_into`` -> ``FlightSpill`` -> ``SamplesWriter``) is also what ``flyinf ingest`` runs;
   * pandas: ``pandas.read_csv(usecols=...)`` of the same columns + unit conversion + the same pymap3d ENU
     conversion + ``DataFrame.to_parquet`` (no resampling, no validity, no dwells: strictly less work).
   * polars scan: polars' lazy CSV scan of those columns alone -- the parse ceiling of this machine and file.
@@ -80,7 +81,7 @@ def run_stage(src: str, out: str) -> dict:
     res = run_ingest([(raw, "")], {n: Path(out) / f"{n}.parquet" for n in TABLES}, Path(out) / "ingest.json",
                      IngestConfig(strict=True))
     t2 = time.perf_counter()
-    return {"rows": res.report[0].n_raw_rows, "samples": res.tables["samples"].height, "total_s": t2 - t0}
+    return {"rows": res.report[0].n_raw_rows, "samples": res.n_samples, "total_s": t2 - t0}
 
 
 def run_pandas(src: str, out: str) -> dict:

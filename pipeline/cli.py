@@ -64,8 +64,8 @@ def _ingest_configure(p: argparse.ArgumentParser) -> None:
 
 def _ingest_run(args: argparse.Namespace) -> int:
     from pipeline.errors import PipelineError
-    from pipeline.flightlogs import read_log
-    from pipeline.flightlogs.writer import SamplesWriter
+    from pipeline.flightlogs.readers import read_log_into
+    from pipeline.flightlogs.writer import FlightSpill, SamplesWriter
 
     cfg = _canon_config(args)
     if args.strict:  # check everything first, write nothing on a rejection
@@ -75,15 +75,16 @@ def _ingest_run(args: argparse.Namespace) -> int:
             return rc
     bad = 0
     with SamplesWriter(Path(args.output)) as w:
-        for f in args.files:
+        for f in args.files:  # one flight at a time, spilled until it is known to be good (bounded memory)
+            spill = FlightSpill()
             try:
-                fl = read_log(f, args.format, config=cfg, flight_id=str(f))
+                m = read_log_into(f, spill.add, spill.discard, args.format, config=cfg, flight_id=str(f))
             except PipelineError as e:
+                spill.discard()
                 bad += 1
                 print(f"{f}: REJECTED: {e}", file=sys.stderr)
                 continue
-            w.write(fl.samples)
-            m = fl.meta
+            spill.replay(str(f), w.write)
             print(f"{f}: {m.format}, {m.n_raw_rows} rows -> {m.n_samples} samples", file=sys.stderr)
     print(f"wrote {args.output} ({w.n_rows} samples)", file=sys.stderr)
     return 1 if bad else 0

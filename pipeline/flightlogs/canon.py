@@ -14,7 +14,7 @@ rows were placed -- raise :class:`Restart` and the file is fed again as one bloc
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Iterable
+from typing import Callable, Iterable
 
 import numpy as np
 import polars as pl
@@ -72,10 +72,17 @@ def _rows(sel: np.ndarray, n: int):
 
 
 class Canonicaliser:
-    """Feed a log's raw blocks in file order with :meth:`feed`, then :meth:`flight` (or :meth:`finish`)."""
+    """Feed a log's raw blocks in file order with :meth:`feed`, then :meth:`flight` (or :meth:`finish`).
 
-    def __init__(self, path: str | Path, config: CanonConfig, origin=None, flight_id: str | None = None):
+    With ``emit``, each grid block goes to ``emit`` (an Arrow table of the ``samples`` columns without
+    ``flight_id``) as soon as it is complete instead of being kept, so the flight is never held whole -- except
+    a log without velocity columns, whose derivatives need the whole grid: its blocks are emitted by
+    :meth:`finish`. The emitted blocks are exactly the tables :meth:`finish` would return."""
+
+    def __init__(self, path: str | Path, config: CanonConfig, origin=None, flight_id: str | None = None,
+                 emit: Callable[[pa.Table], None] | None = None):
         self.path = Path(path)
+        self.emit = emit
         self.config = config
         self.origin = None if origin is None else tuple(float(v) for v in origin)
         self.flight_id = flight_id if flight_id is not None else self.path.name
@@ -248,7 +255,13 @@ class Canonicaliser:
         part = {"t": tg, "valid": vg}
         present = [k for k in _FLOATS if k in keys]
         if mode == "interp" and present:  # every column in one pass (np.interp would search the grid once per column)
-            rows = interp_rows(tg, tv, np.vstack([full(k) for k in present]))
+            src = np.empty((len(present), tv.size))   # the rows of full(k), written in place (no per-column copies)
+            for r, k in enumerate(present):
+                if c is not None:
+                    src[r, 0] = c[k]
+                if body:
+                    src[r, off:] = body[k]
+            rows = interp_rows(tg, tv, src)
         for r, k in enumerate(present):
             if mode == "same":
                 v = body[k]
@@ -265,8 +278,23 @@ class Canonicaliser:
                     part[k] = v
                     continue
             part[k] = wrap_pi(v) if k == "yaw" else v
-        self.parts.append(part)
         self.n_valid += n_vg
+        if self.emit is not None and not self.derive:
+            self.emit(self._table(part))
+        else:
+            self.parts.append(part)
+
+    @staticmethod
+    def _table(p: dict) -> pa.Table:
+        """A grid block as Arrow (zero-copy over its arrays; nulls where not valid)."""
+        vg = p["valid"]
+        m = p["t"].size
+        all_valid = bool(vg.all())
+        cols = [_f64(p["t"])]
+        for k in _FLOATS:
+            cols.append(_f64(p[k], None if all_valid else vg) if k in p else pa.nulls(m, pa.float64()))
+        cols.append(_bool(vg))
+        return pa.Table.from_arrays(cols, names=list(_GRID_COLUMNS))
 
     # ---------------------------------------------------------------------------------------------- finish
     def _error(self, msg: str) -> FlightLogError:
@@ -275,7 +303,8 @@ class Canonicaliser:
         return err
 
     def finish(self) -> tuple[list[pa.Table], FlightMeta]:
-        """The grid blocks (Arrow tables, ``samples`` columns without ``flight_id``) and the meta."""
+        """The grid blocks (Arrow tables, ``samples`` columns without ``flight_id``; none left with ``emit``:
+        they went there) and the meta. Raises :class:`FlightLogError` when the flight is unusable."""
         if self._done:
             raise RuntimeError("finish() called twice")
         self._done = True
@@ -299,15 +328,12 @@ class Canonicaliser:
                 for p, a, b in zip(self.parts, bounds[:-1], bounds[1:]):
                     p[k] = d[a:b]
         tables = []
-        for p in self.parts:
-            vg = p["valid"]
-            m = p["t"].size
-            all_valid = bool(vg.all())
-            cols = [_f64(p["t"])]
-            for k in _FLOATS:
-                cols.append(_f64(p[k], None if all_valid else vg) if k in p else pa.nulls(m, pa.float64()))
-            cols.append(_bool(vg))
-            tables.append(pa.Table.from_arrays(cols, names=list(_GRID_COLUMNS)))
+        while self.parts:  # converted (and released) one block at a time
+            tab = self._table(self.parts.pop(0))
+            if self.emit is not None:
+                self.emit(tab)
+            else:
+                tables.append(tab)
         warnings = list(self.reader_warnings)
         if self.n_back:
             warnings.append(f"{self.n_back} backwards timestamps sorted (first at {self.first_back[0]})")

@@ -11,14 +11,16 @@ from pathlib import Path
 
 import numpy as np
 import polars as pl
+import pyarrow as pa
 
 from pipeline.errors import FlightLogError, ManifestError
 from pipeline.flightlogs.config import IngestConfig
 from pipeline.flightlogs.manifest import Experiment, discover_experiments, to_local
-from pipeline.flightlogs.readers import read_log
-from pipeline.flightlogs.writer import SamplesWriter
+from pipeline.flightlogs.readers import read_log_into
+from pipeline.flightlogs.writer import FlightSpill, SamplesWriter
 from pipeline.flightlogs.visits import (
     VISIT_COLUMNS,
+    VISIT_INPUT,
     cluster_dwells,
     dwell_points,
     radius_visits,
@@ -75,6 +77,7 @@ class FileReport:
 class IngestResult:
     tables: dict[str, pl.DataFrame]
     report: list[FileReport] = field(default_factory=list)
+    n_samples: int | None = None   # samples rows (also when they went to a writer and tables["samples"] is empty)
 
     @property
     def n_rejected(self) -> int:
@@ -98,12 +101,38 @@ def _reject_manifest(eid: str, man: Path, err: Exception, base, strict: bool) ->
 
 
 def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: dict[str, list],
-                report: list[FileReport]):
-    origin = exp.origin  # else the first accepted geodetic flight's first fix
-    flights = {}
+                report: list[FileReport], write_samples):
+    """Ingest one experiment. Each accepted flight's samples go to ``write_samples`` as soon as it is read and its
+    visit rows are computed then (dwells at once; radius visits as soon as the targets' local positions are
+    final), so only one flight is held in memory unless the targets wait for an origin no flight has given yet."""
+    origin = exp.origin  # else the first accepted geodetic flight's first fix (never changes once set)
+    vc = config.visits
+    where = str(exp.manifest or exp.folder)
     hasher = ThreadPoolExecutor(max_workers=1)  # hashlib releases the GIL: a file hashes while it is parsed
     digests = {fe: hasher.submit(sha256_file, fe.path) for fe in exp.flights}
     hasher.shutdown(wait=False)
+    targets = {"pos": None, "error": None}   # manifest targets in the local frame, computed once
+    pending = []                             # (flight_id, uav_id, samples) of flights waiting for the targets
+    dwells = []
+
+    def targets_final() -> bool:
+        return origin is not None or all("x" in p for _, p in exp.targets)
+
+    def visit_pending() -> None:
+        if targets["pos"] is None and targets["error"] is None:
+            try:
+                targets["pos"] = np.array([to_local(p, origin, where, f"targets[id={tid}]") for tid, p in exp.targets])
+            except ManifestError as e:
+                targets["error"] = e
+        if targets["pos"] is not None:
+            ids = np.array([tid for tid, _ in exp.targets], np.int32)
+            for fid, uav_id, samples in pending:
+                v = radius_visits(samples, targets["pos"], ids, vc, min_stay_s=vc.t_dwell / 2)
+                out["visits"].append(v.with_columns(flight_id=pl.lit(fid),
+                                                    experiment_id=pl.lit(exp.experiment_id),
+                                                    uav_id=pl.lit(uav_id, pl.Int32)))
+        pending.clear()
+
     for fe in exp.flights:
         fid = f"{exp.experiment_id}/{fe.name}"
         rec = FileReport(file=_display(fe.path, base), experiment_id=exp.experiment_id, flight_id=fid)
@@ -112,9 +141,12 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
                "sha256": None, "format": None, "n_samples": 0, "duration_s": None, "t0_utc": None,
                "origin_lat": None, "origin_lon": None, "origin_alt": None, "status": "rejected", "reason": None,
                "synthetic": exp.synthetic}
+        spill = FlightSpill()
         try:
-            fl = read_log(fe.path, fe.format, config=config.canon, origin=origin, flight_id=fid, mcap_topic=fe.topic)
+            m = read_log_into(fe.path, spill.add, spill.discard, fe.format, config=config.canon, origin=origin,
+                              flight_id=fid, mcap_topic=fe.topic)
         except FlightLogError as e:
+            spill.discard()
             if config.strict:
                 raise
             rec.status, rec.reason = "rejected", str(e).replace(str(fe.path), rec.file)
@@ -122,7 +154,6 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
             rec.format, rec.n_raw_rows = getattr(e, "format", None), getattr(e, "n_raw_rows", None)
             row["format"] = rec.format
         else:
-            m = fl.meta
             o = m.origin or (None, None, None)
             if origin is None and m.origin is not None:
                 origin = m.origin
@@ -131,14 +162,19 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
             rec.format = m.format
             rec.n_raw_rows, rec.n_rows_kept, rec.n_invalid_rows = m.n_raw_rows, m.n_rows_kept, m.n_invalid_rows
             rec.warnings = list(m.warnings)
-            out["samples"].append(fl.samples)
-            flights[fe] = fl
+            samples = spill.replay(fid, write_samples, keep=VISIT_INPUT)   # visits read the valid samples
+            if exp.targets:
+                pending.append((fid, fe.uav_id, samples))
+                if targets_final():
+                    visit_pending()
+            else:  # no manifest targets: this flight's dwells, clustered across the experiment below
+                dwells.append(dwell_points(samples, vc).with_columns(
+                    flight_id=pl.lit(fid), experiment_id=pl.lit(exp.experiment_id), uav_id=pl.lit(fe.uav_id, pl.Int32)))
+            del samples
         row["reason"] = rec.reason
         row["sha256"] = digests[fe].result()
         out["flights"].append(row)
     # targets: manifest, else dwell clustering across the experiment's flights
-    vc = config.visits
-    where = str(exp.manifest or exp.folder)
     if exp.depot is not None:
         try:
             d = to_local(exp.depot, origin, where, "depot")
@@ -146,25 +182,15 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
         except ManifestError as e:
             report.append(_reject_manifest(exp.experiment_id, exp.manifest, e, base, config.strict))
     if exp.targets:
-        try:
-            pos = np.array([to_local(p, origin, where, f"targets[id={tid}]") for tid, p in exp.targets])
-        except ManifestError as e:
-            report.append(_reject_manifest(exp.experiment_id, exp.manifest, e, base, config.strict))
+        visit_pending()  # flights that waited for an origin (or no flight was accepted)
+        if targets["error"] is not None:
+            report.append(_reject_manifest(exp.experiment_id, exp.manifest, targets["error"], base, config.strict))
             return
         ids = np.array([tid for tid, _ in exp.targets], np.int32)
-        out["exp_targets"].extend((exp.experiment_id, int(i), *map(float, p), "manifest") for i, p in zip(ids, pos))
-        for fe, fl in flights.items():
-            v = radius_visits(fl.samples, pos, ids, vc, min_stay_s=vc.t_dwell / 2)
-            out["visits"].append(v.with_columns(flight_id=pl.lit(fl.samples["flight_id"][0]),
-                                                experiment_id=pl.lit(exp.experiment_id),
-                                                uav_id=pl.lit(fe.uav_id, pl.Int32)))
-    elif flights:
-        parts = []
-        for fe, fl in flights.items():
-            parts.append(dwell_points(fl.samples, vc).with_columns(
-                flight_id=pl.lit(fl.samples["flight_id"][0]), experiment_id=pl.lit(exp.experiment_id),
-                uav_id=pl.lit(fe.uav_id, pl.Int32)))
-        dw = pl.concat(parts).sort(["t_arrive", "flight_id"])
+        out["exp_targets"].extend((exp.experiment_id, int(i), *map(float, p), "manifest")
+                                  for i, p in zip(ids, targets["pos"]))
+    elif dwells:
+        dw = pl.concat(dwells).sort(["t_arrive", "flight_id"])
         lab = cluster_dwells(dw.select("x", "y").to_numpy(), vc)
         dw = dw.with_columns(target_id=pl.Series(lab + 1, dtype=pl.Int32))
         cent = dw.group_by("target_id").agg(pl.col("x").mean(), pl.col("y").mean()).sort("target_id")
@@ -177,8 +203,11 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
 
 
 def ingest_experiments(experiments: list, config: IngestConfig, base: Path | None = None,
-                       progress: bool = False) -> IngestResult:
-    """Ingest experiments (from :func:`discover_experiments`); ``base`` makes report/file paths relative."""
+                       progress: bool = False, samples: SamplesWriter | None = None) -> IngestResult:
+    """Ingest experiments (from :func:`discover_experiments`); ``base`` makes report/file paths relative.
+    With an open ``samples`` writer each flight's samples are written as it is read and ``tables["samples"]`` of
+    the result is empty (memory holds a block of a flight and its visit input, not the samples); without one they
+    are collected in memory."""
     from tqdm import tqdm
 
     out: dict[str, list] = {k: [] for k in ("flights", "samples", "visits", "exp_targets", "pilot_plans")}
@@ -188,12 +217,12 @@ def ingest_experiments(experiments: list, config: IngestConfig, base: Path | Non
             eid, man, err = exp
             report.append(_reject_manifest(eid, man, err, base, config.strict))
             continue
-        _experiment(exp, config, base, out, report)
+        _experiment(exp, config, base, out, report, out["samples"].append if samples is None else samples.write)
     tables = empty_tables()
     if out["flights"]:
         tables["flights"] = pl.DataFrame(out["flights"], schema=FLIGHT_SCHEMA)
     if out["samples"]:
-        tables["samples"] = pl.concat(out["samples"], rechunk=False)
+        tables["samples"] = pl.from_arrow(pa.concat_tables(out["samples"]), rechunk=False)
     if out["visits"]:
         tables["visits"] = pl.concat([v.select(VISIT_COLUMNS).cast(VISIT_SCHEMA) for v in out["visits"]])
     if out["exp_targets"]:
@@ -203,7 +232,7 @@ def ingest_experiments(experiments: list, config: IngestConfig, base: Path | Non
         tables["pilot_plans"] = pl.DataFrame(out["pilot_plans"], schema=PLAN_SCHEMA, orient="row")
     n_bad = sum(r.status != "ok" for r in report)
     log.info("ingested %d files (%d rejected)", len(report), n_bad)
-    return IngestResult(tables=tables, report=report)
+    return IngestResult(tables=tables, report=report, n_samples=tables["samples"].height if samples is None else None)
 
 
 def run_ingest(sources: list[tuple[str | Path, str]], out: dict[str, str | Path], report_path: str | Path,
@@ -213,9 +242,9 @@ def run_ingest(sources: list[tuple[str | Path, str]], out: dict[str, str | Path]
     experiments = []
     for folder, prefix in sources:
         experiments += discover_experiments(folder, prefix=prefix)
-    res = ingest_experiments(experiments, config, base=base, progress=progress)
-    with SamplesWriter(out["samples"]) as w:
-        w.write(res.tables["samples"])
+    with SamplesWriter(out["samples"]) as w:  # atomic: nothing is left behind if ingest raises (strict)
+        res = ingest_experiments(experiments, config, base=base, progress=progress, samples=w)
+    res.n_samples = w.n_rows
     for name in ("flights", "visits", "exp_targets", "pilot_plans"):
         write_table(res.tables[name], out[name], name)
     ok = [r for r in res.report if r.status == "ok"]

@@ -7,13 +7,13 @@ from pathlib import Path
 from pipeline.errors import FlightLogError
 from pipeline.flightlogs.binlogs import read_mcap, read_ulog
 from pipeline.flightlogs.blocks import BLOCK_ROWS
-from pipeline.flightlogs.canon import Restart, canonicalise_blocks
+from pipeline.flightlogs.canon import Canonicaliser, Restart
 from pipeline.flightlogs.config import CanonConfig
-from pipeline.flightlogs.core import Flight, RawLog
+from pipeline.flightlogs.core import Flight, FlightMeta, RawLog
 from pipeline.flightlogs.csvlogs import Blocks, airdata_blocks, dji_csv_blocks, euroc_blocks, tum_blocks
 from pipeline.flightlogs.detect import FORMATS, detect_format
 
-__all__ = ["iter_raw", "read_raw", "read_log"]
+__all__ = ["iter_raw", "read_raw", "read_log", "read_log_into"]
 
 _TEXT = {"airdata": airdata_blocks, "dji_csv": dji_csv_blocks, "euroc": euroc_blocks, "tum": tum_blocks}
 
@@ -41,6 +41,25 @@ def read_raw(path: str | Path, format: str | None = None, *, mcap_topic: str | N
     return raw
 
 
+def _canonicalised(path, format, config, origin, flight_id, mcap_topic, block_rows, emit=None,
+                   restart=None) -> Canonicaliser:
+    cfg = config or CanonConfig()
+    if mcap_topic is not None:
+        cfg = dataclasses.replace(cfg, mcap_topic=mcap_topic)
+
+    def run(br):
+        can = Canonicaliser(path, cfg, origin=origin, flight_id=flight_id, emit=emit)
+        for raw, last in iter_raw(path, format, mcap_topic=cfg.mcap_topic, block_rows=br):
+            can.feed(raw, last)
+        return can
+    try:
+        return run(block_rows)
+    except Restart:
+        if restart is not None:
+            restart()
+        return run(None)
+
+
 def read_log(path: str | Path, format: str | None = None, *, config: CanonConfig | None = None,
              origin: tuple[float, float, float] | None = None, flight_id: str | None = None,
              mcap_topic: str | None = None, block_rows: int | None = BLOCK_ROWS) -> Flight:
@@ -51,14 +70,15 @@ def read_log(path: str | Path, format: str | None = None, *, config: CanonConfig
     and canonicalised in blocks (bounded working memory); a log that needs a whole-file view is read again as
     one block (see :mod:`pipeline.flightlogs.canon`). ``mcap_topic`` overrides ``config.mcap_topic``. Raises
     :class:`FlightLogError` naming the file and the row or column."""
-    cfg = config or CanonConfig()
-    if mcap_topic is not None:
-        cfg = dataclasses.replace(cfg, mcap_topic=mcap_topic)
+    return _canonicalised(path, format, config, origin, flight_id, mcap_topic, block_rows).flight()
 
-    def run(br):
-        return canonicalise_blocks(iter_raw(path, format, mcap_topic=cfg.mcap_topic, block_rows=br), path, cfg,
-                                   origin=origin, flight_id=flight_id)
-    try:
-        return run(block_rows)
-    except Restart:
-        return run(None)
+
+def read_log_into(path: str | Path, emit, restart, format: str | None = None, *, config: CanonConfig | None = None,
+                  origin: tuple[float, float, float] | None = None, flight_id: str | None = None,
+                  mcap_topic: str | None = None, block_rows: int | None = BLOCK_ROWS) -> FlightMeta:
+    """:func:`read_log` without holding the flight: each grid block (Arrow, ``samples`` columns without
+    ``flight_id``) goes to ``emit`` as it is complete; ``restart()`` is called when the blocks emitted so far must
+    be dropped because the file is read again as one block. The blocks are :func:`read_log`'s samples, in
+    order. Returns the meta; on :class:`FlightLogError` the blocks emitted so far are not a flight."""
+    can = _canonicalised(path, format, config, origin, flight_id, mcap_topic, block_rows, emit, restart)
+    return can.finish()[1]

@@ -7,9 +7,10 @@ from scipy.cluster.hierarchy import fcluster, linkage
 
 from pipeline.flightlogs.config import VisitConfig
 
-__all__ = ["radius_visits", "dwell_points", "cluster_dwells", "VISIT_COLUMNS"]
+__all__ = ["radius_visits", "dwell_points", "cluster_dwells", "VISIT_COLUMNS", "VISIT_INPUT"]
 
 VISIT_COLUMNS = ("flight_id", "experiment_id", "uav_id", "target_id", "t_arrive", "t_leave", "x", "y")
+VISIT_INPUT = ("t", "x", "y", "vx", "vy", "valid")   # the samples columns visits and dwells read
 
 
 def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -26,9 +27,24 @@ def _merge(starts, ends, t, max_gap):
     return starts[cut], np.concatenate((ends[:-1][cut[1:]], ends[-1:]))
 
 
-def _valid_xy(samples: pl.DataFrame):
-    s = samples.select("t", "x", "y", "vx", "vy", "valid").filter(pl.col("valid"))  # copies 5 columns, not 13
-    return s["t"].to_numpy(), s["x"].to_numpy(), s["y"].to_numpy(), s
+_SLICE = 1 << 20
+
+
+def _valid_xy(samples: pl.DataFrame, v_dwell: float, null_is_slow: bool):
+    """t, x, y of the valid samples and whether each is slow (horizontal speed below ``v_dwell``; a null velocity
+    counts as slow when ``null_is_slow``). Built a slice at a time: the extra memory is three float columns and a
+    mask of the valid rows, not copies of the five columns read (a 10 M-sample flight: ~250 MB, not ~750 MB)."""
+    fill = 0.0 if null_is_slow else np.inf
+    n = int(samples["valid"].sum() or 0)
+    t, x, y, slow = np.empty(n), np.empty(n), np.empty(n), np.empty(n, bool)
+    k = 0
+    for s0 in range(0, samples.height, _SLICE):
+        s = samples.slice(s0, _SLICE).select(VISIT_INPUT).filter(pl.col("valid"))
+        m = s.height
+        t[k:k + m], x[k:k + m], y[k:k + m] = s["t"].to_numpy(), s["x"].to_numpy(), s["y"].to_numpy()
+        slow[k:k + m] = np.hypot(s["vx"].fill_null(fill).to_numpy(), s["vy"].fill_null(fill).to_numpy()) < v_dwell
+        k += m
+    return t, x, y, slow
 
 
 def radius_visits(samples: pl.DataFrame, targets: np.ndarray, target_ids: np.ndarray, config: VisitConfig,
@@ -36,13 +52,12 @@ def radius_visits(samples: pl.DataFrame, targets: np.ndarray, target_ids: np.nda
     """Visits of one flight to known targets: stays within ``visit_radius`` (horizontal) with at least
     ``min_stay_s`` of speed below ``v_dwell``; stays separated by less than ``t_dwell`` (an overshoot and
     return) are one visit. Columns: target_id, t_arrive, t_leave, x, y."""
-    t, x, y, s = _valid_xy(samples)
+    t, x, y, slow = _valid_xy(samples, config.v_dwell, null_is_slow=True)
     rows = []
     if t.size == 0:
         return pl.DataFrame(schema={"target_id": pl.Int32, "t_arrive": pl.Float64, "t_leave": pl.Float64,
                                     "x": pl.Float64, "y": pl.Float64})
-    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
-    slow = np.hypot(s["vx"].fill_null(0.0).to_numpy(), s["vy"].fill_null(0.0).to_numpy()) < config.v_dwell
+    dt = float(np.median(np.diff(t), overwrite_input=True)) if t.size > 1 else 0.0
     for k, tid in enumerate(target_ids):
         inside = np.hypot(x - targets[k, 0], y - targets[k, 1]) <= config.visit_radius
         st, en = _runs(inside)
@@ -58,23 +73,26 @@ def radius_visits(samples: pl.DataFrame, targets: np.ndarray, target_ids: np.nda
 
 def dwell_points(samples: pl.DataFrame, config: VisitConfig) -> pl.DataFrame:
     """Dwells of one flight: horizontal speed below ``v_dwell`` for at least ``t_dwell``, away from take-off."""
-    t, x, y, s = _valid_xy(samples)
+    t, x, y, slow = _valid_xy(samples, config.v_dwell, null_is_slow=False)
     schema = {"t_arrive": pl.Float64, "t_leave": pl.Float64, "x": pl.Float64, "y": pl.Float64}
     if t.size == 0:
         return pl.DataFrame(schema=schema)
-    v = np.hypot(s["vx"].fill_null(np.inf).to_numpy(), s["vy"].fill_null(np.inf).to_numpy())
-    slow = v < config.v_dwell
-    # a grid gap (missing samples) splits a dwell
-    dt = np.diff(t, prepend=t[0])
-    brk_dt = 1.5 * np.median(dt[1:]) if t.size > 1 else np.inf  # the flight's typical step (once, not per run)
+    # a grid gap (missing samples) splits a dwell: a new segment starts at every sample more than 1.5 typical
+    # steps after the previous one, when both are in the same slow run
     st, en = _runs(slow)
-    keep = []
-    for a, b in zip(st, en):
-        brk = np.flatnonzero(dt[a + 1:b] > brk_dt)
-        bounds = np.concatenate(([a], a + 1 + brk, [b]))
-        for c, d in zip(bounds[:-1], bounds[1:]):
-            if t[d - 1] - t[c] >= config.t_dwell:
-                keep.append((float(t[c]), float(t[d - 1]), float(x[c:d].mean()), float(y[c:d].mean())))
+    if t.size > 1:
+        d = np.diff(t)
+        cut = np.flatnonzero(d > 1.5 * np.median(d)) + 1
+        del d
+        cut = cut[slow[cut] & slow[cut - 1]]
+    else:
+        cut = np.empty(0, np.int64)
+    c0 = np.sort(np.concatenate((st, cut)))   # segment starts (run starts and cuts) ...
+    c1 = np.sort(np.concatenate((en, cut)))   # ... and ends, pairwise
+    long = np.flatnonzero(t[c1 - 1] - t[c0] >= config.t_dwell)
+    add = np.add.reduce   # x[a:b].mean() bit for bit (the same pairwise sum, then / n), without its overhead
+    keep = [(float(t[a]), float(t[b - 1]), float(add(x[a:b])) / (b - a), float(add(y[a:b])) / (b - a))
+            for a, b in zip(c0[long].tolist(), c1[long].tolist())]
     df = pl.DataFrame(keep, schema=schema, orient="row")
     x0, y0 = x[0], y[0]
     return df.filter(((pl.col("x") - x0) ** 2 + (pl.col("y") - y0) ** 2).sqrt() > config.depot_radius)

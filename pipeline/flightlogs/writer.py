@@ -1,7 +1,9 @@
-"""The one writer of ``samples`` Parquet files (the ``ingest`` stage, ``flyinf ingest``)."""
+"""The one writer of ``samples`` Parquet files (the ``ingest`` stage, ``flyinf ingest``), and the spill that holds
+a flight's blocks until the flight is known to be good."""
 from __future__ import annotations
 
 import contextlib
+import tempfile
 from pathlib import Path
 
 import polars as pl
@@ -9,9 +11,9 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipeline.io import atomic_path
-from pipeline.schemas import schema, validate
+from pipeline.schemas import polars_schema, schema, validate
 
-__all__ = ["SamplesWriter", "ROW_GROUP"]
+__all__ = ["SamplesWriter", "FlightSpill", "ROW_GROUP"]
 
 ROW_GROUP = 1 << 20
 
@@ -68,3 +70,41 @@ class SamplesWriter:
             if self.n_rows == 0:  # an empty table still has a valid footer and schema
                 self._writer.write_table(self.schema.empty_table())
         return self._stack.__exit__(*exc)
+
+
+class FlightSpill:
+    """One flight's grid blocks on their way from the canonicaliser (``read_log_into``'s ``emit``/``restart``) to a
+    samples sink: spilled to an anonymous temporary Arrow IPC file, so memory holds a block rather than the flight,
+    and a flight rejected half-way (a bad cell in block 50, a re-read as one block) leaves nothing behind."""
+
+    def __init__(self):
+        self._fh = None
+        self._writer = None
+
+    def add(self, table: pa.Table) -> None:
+        if self._writer is None:
+            self._fh = tempfile.TemporaryFile()
+            self._writer = pa.ipc.new_stream(self._fh, table.schema)
+        self._writer.write_table(table)
+
+    def discard(self) -> None:
+        if self._fh is not None:
+            self._fh.close()
+        self._fh = self._writer = None
+
+    def replay(self, flight_id: str, write, keep: tuple[str, ...] = ()) -> pl.DataFrame:
+        """Pass the flight's blocks, with their ``flight_id`` column, to ``write`` in order; return the ``keep``
+        columns of its valid samples (copied, so each block is released as it goes)."""
+        kept = []
+        if self._writer is not None:
+            self._writer.close()
+            self._fh.seek(0)
+            for batch in pa.ipc.open_stream(self._fh):
+                tab = pa.Table.from_batches([batch])
+                write(tab.add_column(0, "flight_id", pa.repeat(pa.scalar(flight_id, pa.string()), tab.num_rows)))
+                if keep:
+                    cols = list(dict.fromkeys((*keep, "valid")))
+                    kept.append(pl.from_arrow(tab.select(cols)).filter(pl.col("valid")).select(keep))
+            self.discard()
+        sch = polars_schema("samples")
+        return pl.concat(kept) if kept else pl.DataFrame(schema={k: sch[k] for k in keep})

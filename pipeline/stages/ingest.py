@@ -27,7 +27,7 @@ def main() -> None:
     for r in res.report:
         if r.status != "ok":
             logging.warning("rejected %s: %s", r.file, r.reason)
-    logging.info("%d files ingested, %d rejected; %d samples", len(ok), res.n_rejected, res.tables["samples"].height)
+    logging.info("%d files ingested, %d rejected; %d samples", len(ok), res.n_rejected, res.n_samples)
 
 
 if __name__ == "__main__":

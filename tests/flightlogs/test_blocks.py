@@ -88,7 +88,7 @@ def test_backwards_rows_sort_within_a_block_or_restart_as_one_block(tmp_path):
     t, pos, vel, yaw = W.circle(duration=30.0)
     t2 = t.copy()
     t2[10], t2[11] = t[11], t[10]   # within the first block
-    t2[250], t2[251] = t[251], t[250]  # across later blocks at block_rows=30: re-read as one block
+    t2[239], t2[240] = t[240], t[239]  # across blocks 7 and 8 at block_rows=30: re-read as one block
     f = W.write_airdata(tmp_path / "b.csv", t2, pos, vel, yaw)
     whole = read_log(f, block_rows=None)
     assert whole.meta.n_backwards_rows == 2 and "2 backwards timestamps sorted" in whole.meta.warnings[0]
@@ -159,3 +159,36 @@ def test_writer_leaves_nothing_on_error(tmp_path):
             w.write(read_log(W.write_airdata(tmp_path / "a.csv", *W.circle(duration=5.0))).samples)
             raise RuntimeError("boom")
     assert not out.exists() and not list(tmp_path.glob(".s.parquet*"))
+
+
+def _emitted(f, block, **kw):
+    """read_log_into's blocks as a samples frame, and how often it asked to drop what it had emitted."""
+    import pyarrow as pa
+
+    from pipeline.flightlogs.readers import read_log_into
+
+    got, restarts = [], []
+    meta = read_log_into(f, got.append, lambda: (restarts.append(1), got.clear()), block_rows=block,
+                         flight_id="x", **kw)
+    tab = pa.concat_tables(got)
+    tab = tab.add_column(0, "flight_id", pa.repeat(pa.scalar("x", pa.string()), tab.num_rows))
+    return pl.from_arrow(tab), meta, len(restarts)
+
+
+def test_read_log_into_emits_exactly_read_logs_samples(tmp_path):
+    """The streaming consumer's blocks (the ingest stage) are read_log's samples: in blocks, after a re-read as one
+    block (the emitted blocks are dropped first), and for a log whose velocities are derived over the whole grid."""
+    f = tmp_path / "gappy.csv"
+    _gappy_frame().write_csv(f)
+    t, pos, vel, yaw = W.circle(duration=30.0)
+    t2 = t.copy()
+    t2[239], t2[240] = t[240], t[239]   # reaches back across blocks of 30 rows: Restart
+    b = W.write_airdata(tmp_path / "b.csv", t2, pos, vel, yaw)
+    d = tmp_path / "novel.csv"
+    _gappy_frame().drop([c for c in _gappy_frame().columns if "Speed" in c]).write_csv(d)
+    for path, block, n_restart in ((f, 77, 0), (b, 30, 1), (d, 15, 0)):
+        ref = read_log(path, block_rows=block, flight_id="x")
+        df, meta, restarts = _emitted(path, block)
+        assert restarts == n_restart, path.name
+        assert df.equals(ref.samples), path.name
+        assert meta == ref.meta

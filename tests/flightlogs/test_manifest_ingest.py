@@ -5,6 +5,7 @@ import hashlib
 
 import numpy as np
 import polars as pl
+import pymap3d
 import pytest
 import yaml
 
@@ -243,3 +244,91 @@ def test_cluster_dwells_per_component_equals_one_global_linkage():
         assert len(set(zip(got, ref))) == len(set(got)) == len(set(ref))
         _, first = np.unique(got, return_index=True)
         assert np.array_equal(np.sort(first), first[np.argsort(np.unique(got))])  # numbered by first appearance
+
+
+def test_run_ingest_streams_flights_to_the_writer_with_the_in_memory_result(tmp_path):
+    """run_ingest writes each flight's samples as it is read (one flight in memory); its five tables are the in-memory
+    ingest's, byte for byte: manifest targets in the local frame, dwell-clustered targets, geodetic targets that wait
+    for the origin of a later flight (the first one is unreadable), and geodetic targets no flight can place."""
+    from pipeline.flightlogs.ingest import TABLES, run_ingest
+    from pipeline.flightlogs.writer import SamplesWriter
+
+    root = tmp_path / "flights"
+    _experiment(root / "exp1")
+    _experiment(root / "exp2", with_targets=False)
+    for name, good in (("exp3", True), ("exp4", False)):
+        e = root / name
+        e.mkdir()
+        (e / "a_bad.csv").write_bytes(b"\x00\x01 not a log\n")
+        flights = [{"file": "a_bad.csv", "uav": 1}]
+        if good:
+            W.write_airdata(e / "b.csv", *tour(TARGETS[:2]), n_nofix=5)
+            flights.append({"file": "b.csv", "uav": 2})
+        lat, lon, alt = pymap3d.enu2geodetic(*TARGETS[1], 1.0, *W.ORIGIN)   # target 2 of the tour
+        (e / "manifest.yaml").write_text(yaml.safe_dump({"flights": flights, "targets": [
+            {"id": 1, "lat": float(lat), "lon": float(lon), "alt": float(alt)}]}))
+    exps = discover_experiments(root)
+    mem = ingest_experiments(exps, IngestConfig(), base=tmp_path)
+    ref = tmp_path / "ref"
+    ref.mkdir()
+    with SamplesWriter(ref / "samples.parquet") as w:
+        w.write(mem.tables["samples"])
+    others = [n for n in TABLES if n != "samples"]
+    for name in others:
+        write_table(mem.tables[name], ref / f"{name}.parquet", name)
+    out = tmp_path / "out"
+    res = run_ingest([(root, "")], {n: out / f"{n}.parquet" for n in TABLES}, out / "ingest.json", IngestConfig(),
+                     base=tmp_path)
+    assert res.tables["samples"].height == 0 and res.n_samples == mem.n_samples > 0
+    for name in TABLES:
+        assert (out / f"{name}.parquet").read_bytes() == (ref / f"{name}.parquet").read_bytes(), name
+    v = res.tables["visits"]
+    assert v.filter(pl.col("experiment_id") == "exp3")["target_id"].to_list() == [1]   # placed by b.csv's origin
+    rejected = {r.file for r in res.report if r.status != "ok"}
+    assert "flights/exp4/manifest.yaml" in rejected and "flights/exp3/manifest.yaml" not in rejected
+
+
+def test_a_flight_rejected_after_its_first_blocks_leaves_no_rows(tmp_path):
+    """A bad cell past the first 100k-row block: the blocks already canonicalised are dropped with the flight
+    (nothing of it in samples or visits), the experiment's other flight is ingested whole."""
+    from pipeline.flightlogs.blocks import BLOCK_ROWS
+    from pipeline.flightlogs.ingest import TABLES, run_ingest
+
+    root = tmp_path / "flights"
+    exp = _experiment(root / "exp1")
+    t, pos, vel, yaw = W.circle(duration=(BLOCK_ROWS + 20_000) / 10.0)
+    f = W.write_airdata(exp / "uav3.csv", t, pos, vel, yaw)
+    lines = f.read_bytes().splitlines(keepends=True)
+    row = BLOCK_ROWS + 10_000
+    cells = lines[row].split(b",")
+    cells[2] = b"north"
+    lines[row] = b",".join(cells)
+    f.write_bytes(b"".join(lines))
+    man = yaml.safe_load((exp / "manifest.yaml").read_text())
+    man["flights"].append({"file": "uav3.csv", "uav": 3})
+    (exp / "manifest.yaml").write_text(yaml.safe_dump(man))
+    out = tmp_path / "out"
+    res = run_ingest([(root, "")], {n: out / f"{n}.parquet" for n in TABLES}, out / "ingest.json", IngestConfig(),
+                     base=tmp_path)
+    bad = next(r for r in res.report if r.file.endswith("uav3.csv"))
+    assert bad.status == "rejected" and f"line {row + 1}, column 'latitude'" in bad.reason
+    s = read_table(out / "samples.parquet", "samples")
+    assert sorted(s["flight_id"].unique().to_list()) == ["exp1/uav1.csv", "exp1/uav2.csv"]
+    good = ingest_experiments(discover_experiments(root), IngestConfig(), base=tmp_path)
+    assert s.equals(good.tables["samples"])
+    assert "exp1/uav3.csv" not in read_table(out / "visits.parquet", "visits")["flight_id"].to_list()
+
+
+def test_a_recording_gap_splits_a_dwell_and_short_pieces_are_dropped():
+    """Take off at x = 0, fly to x = 5 (1 m/s), hover 5-15 s with no samples in 9-12 s, fly to x = 9, hover
+    19-20 s, fly off: with t_dwell = 2 s the gap splits the hover into two dwells and the 1-s stop is none."""
+    t = np.round(np.arange(0, 30, 0.1), 1)
+    t = t[(t < 9) | (t >= 12)]
+    hover = ((t >= 5) & (t < 15)) | ((t >= 19) & (t < 20))
+    vx = np.where(hover, 0.0, 1.0)
+    x = np.clip(t, 0, 5) + np.clip(t - 15, 0, 4) + np.clip(t - 20, 0, None)
+    s = pl.DataFrame({"t": t, "x": x, "y": 0 * x, "vx": vx, "vy": 0 * x, "valid": np.ones(t.size, bool)})
+    d = dwell_points(s, VisitConfig(t_dwell=2.0, v_dwell=0.3, depot_radius=0.5)).sort("t_arrive")
+    assert d["t_arrive"].to_list() == pytest.approx([5.0, 12.0])
+    assert d["t_leave"].to_list() == pytest.approx([8.9, 14.9])
+    assert d["x"].to_list() == pytest.approx([5.0, 5.0])
