@@ -31,34 +31,48 @@ def valid_grid(tg: np.ndarray, tv: np.ndarray, gap_s: float) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True, nogil=True)
+@numba.njit(cache=True, nogil=True, parallel=True)
 def interp_rows(tg: np.ndarray, tv: np.ndarray, fp: np.ndarray) -> np.ndarray:
     """``np.interp(tg, tv, fp[r])`` for every row r of ``fp`` (k, n): the bracketing index is found once per
-    grid point, then numpy's arithmetic (its slope formula, the exact-hit and NaN rules) per row."""
+    grid point, then numpy's arithmetic (its slope formula, the exact-hit and NaN rules) row by row, rows in
+    parallel (every element is computed alone, so the result does not depend on the threads)."""
     n, m, k = tv.shape[0], tg.shape[0], fp.shape[0]
-    out = np.empty((k, m))
+    jj = np.empty(m, np.int64)
+    case = np.empty(m, np.int8)   # 0 between tv[j] and tv[j+1], 1 before tv[0], 2 at/after tv[-1], 3 on tv[j]
     j = 0
     for g in range(m):
         x = tg[g]
         while j < n - 1 and tv[j + 1] <= x:  # j: last index with tv[j] <= x
             j += 1
+        jj[g] = j
         if x < tv[0]:
-            for r in range(k):
-                out[r, g] = fp[r, 0]
+            case[g] = 1
         elif x >= tv[n - 1]:
-            for r in range(k):
-                out[r, g] = fp[r, n - 1]
+            case[g] = 2
         elif x == tv[j]:
-            for r in range(k):
-                out[r, g] = fp[r, j]
+            case[g] = 3
         else:
-            dx = tv[j + 1] - tv[j]
-            for r in range(k):
-                slope = (fp[r, j + 1] - fp[r, j]) / dx
-                v = slope * (x - tv[j]) + fp[r, j]
+            case[g] = 0
+    out = np.empty((k, m))
+    for r in numba.prange(k):
+        f = fp[r]
+        o = out[r]
+        for g in range(m):
+            c = case[g]
+            j = jj[g]
+            if c == 1:
+                o[g] = f[0]
+            elif c == 2:
+                o[g] = f[n - 1]
+            elif c == 3:
+                o[g] = f[j]
+            else:
+                x = tg[g]
+                slope = (f[j + 1] - f[j]) / (tv[j + 1] - tv[j])
+                v = slope * (x - tv[j]) + f[j]
                 if np.isnan(v):
-                    v = slope * (x - tv[j + 1]) + fp[r, j + 1]
-                    if np.isnan(v) and fp[r, j] == fp[r, j + 1]:
-                        v = fp[r, j]
-                out[r, g] = v
+                    v = slope * (x - tv[j + 1]) + f[j + 1]
+                    if np.isnan(v) and f[j] == f[j + 1]:
+                        v = f[j]
+                o[g] = v
     return out

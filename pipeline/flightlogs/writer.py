@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import polars as pl
@@ -23,7 +24,9 @@ class SamplesWriter:
     floats, LZ4 -- the same size as zstd level 1 on these byte-split floats for ~25 % less writer CPU).
 
     Rows are buffered into row groups of exactly ``row_group`` rows, so the bytes depend only on the rows
-    written, not on how they were split into ``write`` calls (deterministic output for any block size)."""
+    written, not on how they were split into ``write`` calls (deterministic output for any block size). A row
+    group is encoded by one background thread (pyarrow releases the GIL) while the caller goes on; row groups
+    are written in order, and ``__exit__`` waits for them (an error is raised there or at the next write)."""
 
     def __init__(self, path: str | Path, row_group: int = ROW_GROUP):
         self.path = Path(path)
@@ -34,6 +37,8 @@ class SamplesWriter:
         self._pending: list[pa.Table] = []
         self._n_pending = 0
         self.n_rows = 0
+        self._pool: ThreadPoolExecutor | None = None
+        self._inflight = None   # the row group being encoded
 
     def __enter__(self) -> "SamplesWriter":
         tmp = self._stack.enter_context(atomic_path(self.path, ".parquet"))
@@ -41,6 +46,7 @@ class SamplesWriter:
         self._writer = self._stack.enter_context(pq.ParquetWriter(
             tmp, self.schema, compression="lz4", use_dictionary=["flight_id"],
             write_statistics=True, column_encoding={c: "BYTE_STREAM_SPLIT" for c in floats}))
+        self._pool = self._stack.enter_context(ThreadPoolExecutor(max_workers=1))
         return self
 
     def write(self, data: pl.DataFrame | pa.Table) -> None:
@@ -58,17 +64,34 @@ class SamplesWriter:
     def _flush(self, n: int) -> None:
         buf = pa.concat_tables(self._pending) if len(self._pending) > 1 else self._pending[0]
         part, rest = buf.slice(0, n), buf.slice(n)
-        self._writer.write_table(part, row_group_size=n)
+        self._wait()
+        self._inflight = self._pool.submit(self._writer.write_table, part, row_group_size=n)
         self.n_rows += part.num_rows
         self._pending = [rest] if rest.num_rows else []
         self._n_pending = rest.num_rows
 
+    def _wait(self) -> None:
+        if self._inflight is not None:
+            f, self._inflight = self._inflight, None
+            f.result()
+
     def __exit__(self, *exc):
         if exc[0] is None:
-            if self._n_pending:
-                self._flush(self._n_pending)
-            if self.n_rows == 0:  # an empty table still has a valid footer and schema
-                self._writer.write_table(self.schema.empty_table())
+            try:
+                if self._n_pending:
+                    self._flush(self._n_pending)
+                self._wait()
+                if self.n_rows == 0:  # an empty table still has a valid footer and schema
+                    self._writer.write_table(self.schema.empty_table())
+            except BaseException as e:
+                if self._stack.__exit__(type(e), e, e.__traceback__):
+                    return True
+                raise
+        else:
+            try:
+                self._wait()
+            except Exception:
+                pass  # the caller's error is the one to raise
         return self._stack.__exit__(*exc)
 
 

@@ -100,6 +100,13 @@ def test_report_figures_metrics_and_report_are_complete(reproduced):
     assert "## By number of targets" in report and "plan latency" not in report
     latency = (repo / "reports/timings/latency.md").read_text()  # the measured part, untracked
     assert "proposed_new_target" in latency and "commit `" in latency
+    for p in pngs:
+        assert f"figures/{p.name}" in report
+    # `dvc metrics show` reads as a table a person can scan: one row per planner plus the real-flight row
+    shown = dvc(repo, "metrics", "show").stdout
+    assert len(shown.splitlines()) == 1 + len(rows) + 1 and max(len(line) for line in shown.splitlines()) < 300, shown
+    sim_only = dvc(repo, "metrics", "show", *[str(r.relative_to(repo)) for r in rows]).stdout
+    assert max(len(line) for line in sim_only.splitlines()) < 200, sim_only
 
 
 def test_rerunning_the_timed_stages_leaves_dvc_lock_unchanged(reproduced):
@@ -111,13 +118,6 @@ def test_rerunning_the_timed_stages_leaves_dvc_lock_unchanged(reproduced):
     assert (repo / "dvc.lock").read_bytes() == lock
     status = dvc(repo, "status")
     assert "changed" not in status.stdout, status.stdout
-    for p in pngs:
-        assert f"figures/{p.name}" in report
-    # `dvc metrics show` reads as a table a person can scan: one row per planner plus the real-flight row
-    shown = dvc(repo, "metrics", "show").stdout
-    assert len(shown.splitlines()) == 1 + len(rows) + 1 and max(len(line) for line in shown.splitlines()) < 300, shown
-    sim_only = dvc(repo, "metrics", "show", *[str(r.relative_to(repo)) for r in rows]).stdout
-    assert max(len(line) for line in sim_only.splitlines()) < 200, sim_only
 
 
 def test_report_page_opens_in_a_headless_browser(reproduced, tmp_path):
