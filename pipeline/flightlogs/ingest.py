@@ -102,9 +102,10 @@ def _reject_manifest(eid: str, man: Path, err: Exception, base, strict: bool) ->
 
 def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: dict[str, list],
                 report: list[FileReport], write_samples):
-    """Ingest one experiment. Each accepted flight's samples go to ``write_samples`` as soon as it is read and its
-    visit rows are computed then (dwells at once; radius visits as soon as the targets' local positions are
-    final), so only one flight is held in memory unless the targets wait for an origin no flight has given yet."""
+    """Ingest one experiment. Each flight is read block by block into a :class:`FlightSpill`; once accepted its
+    samples go to ``write_samples`` and its visit rows are computed (dwells at once; radius visits as soon as the
+    targets' local positions are final), so memory holds one flight's visit input (t, x, y, vx, vy of its valid
+    samples), not its samples -- more only while manifest targets wait for an origin no flight has given yet."""
     origin = exp.origin  # else the first accepted geodetic flight's first fix (never changes once set)
     vc = config.visits
     where = str(exp.manifest or exp.folder)
