@@ -171,7 +171,13 @@ def _drop_in(repo: Path) -> tuple[set[str], float]:
     return set(re.findall(r"Running stage '([^']+)'", out)), elapsed
 
 
-def test_dropping_a_flight_log_reruns_only_the_flight_side(reproduced):
+@pytest.fixture(scope="module")
+def dropped_in(reproduced):
+    """One drop-in `dvc repro` after adding a synthetic AirData experiment and, when ../shared/data is here, the
+    real DJI Air 2S export nobody here wrote (no manifest: a single-UAV, dwell-detected experiment)."""
+    import shutil
+
+    from tests.conftest import SHARED
     from tests.flightlogs import writers as W
 
     repo, _, _ = reproduced
@@ -182,43 +188,48 @@ def test_dropping_a_flight_log_reruns_only_the_flight_side(reproduced):
     (exp / "manifest.yaml").write_text(yaml.safe_dump({
         "origin": {"lat": W.ORIGIN[0], "lon": W.ORIGIN[1], "alt": W.ORIGIN[2]},
         "flights": [{"file": "dji_uav1.csv", "uav": 1}]}))
+    src = SHARED / "real/dji_air2s_airdata.csv"
+    real = src.is_file()
+    if real:
+        (repo / "data/raw/flights/air2s").mkdir(parents=True)
+        shutil.copy(src, repo / "data/raw/flights/air2s" / src.name)
     ran, elapsed = _drop_in(repo)
-    print(f"drop-in dvc repro (one new experiment): {elapsed:.1f} s, stages {sorted(ran)}")
+    print(f"drop-in dvc repro (a synthetic experiment{' and the real DJI Air 2S log' if real else ''}): "
+          f"{elapsed:.1f} s, stages {sorted(ran)}")
+    return repo, ran, real
+
+
+def test_dropping_a_flight_log_reruns_only_the_flight_side(dropped_in):
+    repo, ran, real = dropped_in
     assert ran == FLIGHT_SIDE
+    n_exp = 4 + real
     report = json.loads((repo / "reports/ingest.json").read_text())
-    assert report["n_rejected"] == 0 and report["n_experiments"] == 4
-    real = {e["experiment_id"]: e for e in json.loads((repo / "reports/eval/real.json").read_text())["experiments"]}
-    mine = real["my_flight"]
+    assert report["n_rejected"] == 0 and report["n_experiments"] == n_exp
+    real_json = json.loads((repo / "reports/eval/real.json").read_text())
+    mine = {e["experiment_id"]: e for e in real_json["experiments"]}["my_flight"]
     assert not mine["synthetic"] and mine["pilot_allocation"] is False
     assert mine["division"] is None and mine["route"] is None                  # no pilots' allocation: n/a
     assert mine["motion"] is not None and 0.0 <= mine["motion"] <= 1.0
     belief = json.loads((repo / "reports/eval/belief.json").read_text())["headline"]
-    assert belief["n_experiments"] == 4 and belief["corrected_error"] < belief["prior_error"]
+    assert belief["n_experiments"] == n_exp and belief["corrected_error"] < belief["prior_error"]
     row = json.loads((repo / "reports/metrics/real.json").read_text())
     assert len(row) <= 9 and row["err_corr"] == belief["corrected_error"]
     assert "my_flight" in (repo / "reports/REPORT.md").read_text()
     assert "Running stage" not in dvc(repo, "repro").stdout
 
 
-def test_a_real_dji_log_nobody_here_wrote_through_both_stages(reproduced, shared_data):
+def test_a_real_dji_log_nobody_here_wrote_through_both_stages(dropped_in, shared_data):
     import math
-    import shutil
 
-    src = shared_data / "real/dji_air2s_airdata.csv"
-    repo, _, _ = reproduced
-    exp = repo / "data/raw/flights/air2s"
-    exp.mkdir(parents=True)
-    shutil.copy(src, exp / src.name)                          # no manifest: a single-UAV, dwell-detected experiment
-    ran, elapsed = _drop_in(repo)
-    print(f"drop-in dvc repro (real DJI Air 2S log): {elapsed:.1f} s")
-    assert ran == FLIGHT_SIDE
-    real = {e["experiment_id"]: e for e in json.loads((repo / "reports/eval/real.json").read_text())["experiments"]}
-    air = next(v for k, v in real.items() if k.startswith("air2s"))
+    repo, ran, real = dropped_in
+    assert real and ran == FLIGHT_SIDE
+    real_json = json.loads((repo / "reports/eval/real.json").read_text())
+    air = next(e for e in real_json["experiments"] if e["experiment_id"].startswith("air2s"))
     assert air["targets"] == "dwell" and air["n_targets"] >= 1 and air["division"] is None
     for key in ("motion", "completion", "scale", "unseen_completion"):
         assert air[key] is not None and math.isfinite(air[key]), key
     belief = json.loads((repo / "reports/eval/belief.json").read_text())
     row = next(e for e in belief["experiments"] if e["experiment_id"].startswith("air2s"))
     assert row["n_windows"] > 100 and all(math.isfinite(row[k]) for k in ("prior_error", "corrected_error"))
-    paths = json.loads((repo / "reports/eval/real.json").read_text())["paths"]
+    paths = real_json["paths"]
     assert any(k.startswith("air2s") and math.isfinite(v["rmse"]) for k, v in paths.items())
