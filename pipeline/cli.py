@@ -64,7 +64,6 @@ def _ingest_configure(p: argparse.ArgumentParser) -> None:
 
 def _ingest_run(args: argparse.Namespace) -> int:
     from pipeline.errors import PipelineError
-    from pipeline.flightlogs.readers import read_log_into
     from pipeline.flightlogs.writer import FlightSpill, SamplesWriter
 
     cfg = _canon_config(args)
@@ -78,9 +77,8 @@ def _ingest_run(args: argparse.Namespace) -> int:
         for f in args.files:  # one flight at a time, spilled until it is known to be good (bounded memory)
             spill = FlightSpill()
             try:
-                m = read_log_into(f, spill.add, spill.discard, args.format, config=cfg, flight_id=str(f))
+                m = spill.read_log(f, args.format, config=cfg, flight_id=str(f))
             except PipelineError as e:
-                spill.discard()
                 bad += 1
                 print(f"{f}: REJECTED: {e}", file=sys.stderr)
                 continue

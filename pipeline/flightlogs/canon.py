@@ -34,7 +34,7 @@ from pipeline.flightlogs.core import (
 )
 from pipeline.flightlogs._resample import interp_rows, valid_grid
 
-__all__ = ["Canonicaliser", "Restart", "canonicalise", "canonicalise_blocks"]
+__all__ = ["Canonicaliser", "Restart", "canonicalise", "feed_blocks"]
 
 _FLOATS = ("x", "y", "z", "vx", "vy", "vz", "yaw", "lat", "lon", "alt")
 _GRID_COLUMNS = ("t",) + _FLOATS + ("valid",)
@@ -348,7 +348,6 @@ class Canonicaliser:
             duration_s=round(self.run_max - self.t_first, 9),
             origin=None if o is None else tuple(float(v) for v in o), t0_utc=self.t0_utc,
             n_samples=self.k_next, n_valid_samples=self.n_valid, warnings=tuple(warnings), extra=dict(self.extra))
-        self.parts = []
         return tables, meta
 
     def flight(self) -> Flight:
@@ -359,15 +358,16 @@ class Canonicaliser:
         return Flight(samples=df, meta=meta)
 
 
-def canonicalise_blocks(blocks: Iterable[tuple[RawLog, bool]], path: str | Path, config: CanonConfig,
-                        origin=None, flight_id: str | None = None) -> Flight:
-    """Canonicalise one log given as ``(raw block, is_last)`` pairs in file order."""
-    can = Canonicaliser(path, config, origin=origin, flight_id=flight_id)
+def feed_blocks(blocks: Iterable[tuple[RawLog, bool]], path: str | Path, config: CanonConfig, origin=None,
+                flight_id: str | None = None, emit: Callable[[pa.Table], None] | None = None) -> Canonicaliser:
+    """A :class:`Canonicaliser` fed one log given as ``(raw block, is_last)`` pairs in file order (then call
+    :meth:`~Canonicaliser.flight` or :meth:`~Canonicaliser.finish`)."""
+    can = Canonicaliser(path, config, origin=origin, flight_id=flight_id, emit=emit)
     for raw, last in blocks:
         can.feed(raw, last)
-    return can.flight()
+    return can
 
 
 def canonicalise(raw: RawLog, config: CanonConfig, origin=None, flight_id: str | None = None) -> Flight:
     """Canonicalise a whole log held in memory (one block)."""
-    return canonicalise_blocks([(raw, True)], raw.path, config, origin=origin, flight_id=flight_id)
+    return feed_blocks([(raw, True)], raw.path, config, origin=origin, flight_id=flight_id).flight()

@@ -16,7 +16,6 @@ import pyarrow as pa
 from pipeline.errors import FlightLogError, ManifestError
 from pipeline.flightlogs.config import IngestConfig
 from pipeline.flightlogs.manifest import Experiment, discover_experiments, to_local
-from pipeline.flightlogs.readers import read_log_into
 from pipeline.flightlogs.writer import FlightSpill, SamplesWriter
 from pipeline.flightlogs.visits import (
     VISIT_COLUMNS,
@@ -144,10 +143,9 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
                "synthetic": exp.synthetic}
         spill = FlightSpill()
         try:
-            m = read_log_into(fe.path, spill.add, spill.discard, fe.format, config=config.canon, origin=origin,
-                              flight_id=fid, mcap_topic=fe.topic)
+            m = spill.read_log(fe.path, fe.format, config=config.canon, origin=origin, flight_id=fid,
+                               mcap_topic=fe.topic)
         except FlightLogError as e:
-            spill.discard()
             if config.strict:
                 raise
             rec.status, rec.reason = "rejected", str(e).replace(str(fe.path), rec.file)

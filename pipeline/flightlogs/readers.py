@@ -7,7 +7,7 @@ from pathlib import Path
 from pipeline.errors import FlightLogError
 from pipeline.flightlogs.binlogs import read_mcap, read_ulog
 from pipeline.flightlogs.blocks import BLOCK_ROWS
-from pipeline.flightlogs.canon import Canonicaliser, Restart
+from pipeline.flightlogs.canon import Canonicaliser, Restart, feed_blocks
 from pipeline.flightlogs.config import CanonConfig
 from pipeline.flightlogs.core import Flight, FlightMeta, RawLog
 from pipeline.flightlogs.csvlogs import Blocks, airdata_blocks, dji_csv_blocks, euroc_blocks, tum_blocks
@@ -48,10 +48,8 @@ def _canonicalised(path, format, config, origin, flight_id, mcap_topic, block_ro
         cfg = dataclasses.replace(cfg, mcap_topic=mcap_topic)
 
     def run(br):
-        can = Canonicaliser(path, cfg, origin=origin, flight_id=flight_id, emit=emit)
-        for raw, last in iter_raw(path, format, mcap_topic=cfg.mcap_topic, block_rows=br):
-            can.feed(raw, last)
-        return can
+        return feed_blocks(iter_raw(path, format, mcap_topic=cfg.mcap_topic, block_rows=br), path, cfg,
+                           origin=origin, flight_id=flight_id, emit=emit)
     try:
         return run(block_rows)
     except Restart:

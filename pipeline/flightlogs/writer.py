@@ -11,6 +11,7 @@ import polars as pl
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from pipeline.flightlogs.core import FlightMeta
 from pipeline.io import atomic_path
 from pipeline.schemas import polars_schema, schema, validate
 
@@ -109,6 +110,16 @@ class FlightSpill:
             self._fh = tempfile.TemporaryFile()
             self._writer = pa.ipc.new_stream(self._fh, table.schema)
         self._writer.write_table(table)
+
+    def read_log(self, path: str | Path, format: str | None = None, **kw) -> FlightMeta:
+        """``read_log_into`` into this spill (``kw``: its keywords); on an error nothing is kept and it is raised."""
+        from pipeline.flightlogs.readers import read_log_into
+
+        try:
+            return read_log_into(path, self.add, self.discard, format, **kw)
+        except BaseException:
+            self.discard()
+            raise
 
     def discard(self) -> None:
         if self._fh is not None:
