@@ -76,10 +76,12 @@ def gng_pass(X, order, nodes, error, ages, state, max_nodes, lam, eps_b0, eps_b1
                 s2 = j
         total += b1
         # (3) age edges of s1, (5) move neighbours
+        old_edge = False
         for j in range(n):
             if ages[s1, j] >= 0:
                 ages[s1, j] += 1
                 ages[j, s1] += 1
+                old_edge |= ages[s1, j] > a_max
                 for k in range(dim):
                     nodes[j, k] += eps_n * (x[k] - nodes[j, k])
                     nT[k, j] = nodes[j, k]
@@ -91,8 +93,9 @@ def gng_pass(X, order, nodes, error, ages, state, max_nodes, lam, eps_b0, eps_b1
         # (6) refresh / create edge s1-s2
         ages[s1, s2] = 0
         ages[s2, s1] = 0
-        # (7) remove old edges of s1 (descending, so moving the last node never skips a candidate)
-        for j in range(n - 1, -1, -1):
+        # (7) remove old edges of s1 (descending, so moving the last node never skips a candidate); only edges
+        # aged in (3) can be older than a_max, so the scan is skipped when none is
+        for j in range(n - 1, -1, -1) if old_edge else range(0):
             if ages[s1, j] > a_max:
                 ages[s1, j] = -1
                 ages[j, s1] = -1
@@ -214,13 +217,31 @@ def squared_distances(X, nodes):
     return out
 
 
+@numba.njit(cache=True, nogil=True)
+def _block_d2_by_node(X, a, b, nodes, xT, out):
+    """out[j, r] = ||X[a + r] - node j||^2 for the rows a..b-1 (node-major: the inner loop runs over rows),
+    ``xT`` scratch for the block transposed. The same operations per (r, j) as :func:`_block_d2`."""
+    dim = X.shape[1]
+    for r in range(b - a):
+        for k in range(dim):
+            xT[k, r] = X[a + r, k]
+    for j in range(nodes.shape[0]):
+        for r in range(b - a):
+            out[j, r] = 0.0
+        for k in range(dim):
+            c = nodes[j, k]
+            for r in range(b - a):
+                t = xT[k, r] - c
+                out[j, r] += t * t
+
+
 @numba.njit(cache=True, nogil=True, parallel=True)
 def two_nearest(X, nodes):
     """Nearest and second-nearest node of every row of ``X`` (ties to the lower index, as in the GNG step)
-    and the two squared distances."""
-    m = X.shape[0]
+    and the two squared distances. Per row the comparisons run over the nodes in index order, as in the GNG
+    step; they are written as selects over a block of rows so that the loop vectorises."""
+    m, dim = X.shape
     n = nodes.shape[0]
-    nT = np.ascontiguousarray(nodes.T)
     s1 = np.empty(m, dtype=np.int64)
     s2 = np.empty(m, dtype=np.int64)
     d1 = np.empty(m, dtype=np.float64)
@@ -228,27 +249,29 @@ def two_nearest(X, nodes):
     for blk in numba.prange((m + _ROWS - 1) // _ROWS):  # rows are independent: same result on any thread count
         a = blk * _ROWS
         b = min(m, a + _ROWS)
-        dist = np.empty((b - a, n))
-        _block_d2(X, a, b, nT, dist)
+        dist = np.empty((n, _ROWS))
+        xT = np.empty((dim, _ROWS))
+        _block_d2_by_node(X, a, b, nodes, xT, dist)
+        b1 = np.full(_ROWS, np.inf)
+        b2 = np.full(_ROWS, np.inf)
+        j1 = np.full(_ROWS, -1, np.int64)
+        j2 = np.full(_ROWS, -1, np.int64)
+        for j in range(n):
+            for r in range(b - a):
+                dj = dist[j, r]
+                lt1 = dj < b1[r]
+                lt2 = dj < b2[r]
+                nb2 = b1[r] if lt1 else (dj if lt2 else b2[r])
+                nj2 = j1[r] if lt1 else (j if lt2 else j2[r])
+                b1[r] = dj if lt1 else b1[r]
+                j1[r] = j if lt1 else j1[r]
+                b2[r] = nb2
+                j2[r] = nj2
         for r in range(b - a):
-            b1 = np.inf
-            b2 = np.inf
-            j1 = -1
-            j2 = -1
-            for j in range(n):
-                dj = dist[r, j]
-                if dj < b1:
-                    b2 = b1
-                    j2 = j1
-                    b1 = dj
-                    j1 = j
-                elif dj < b2:
-                    b2 = dj
-                    j2 = j
-            s1[a + r] = j1
-            s2[a + r] = j2
-            d1[a + r] = b1
-            d2[a + r] = b2
+            s1[a + r] = j1[r]
+            s2[a + r] = j2[r]
+            d1[a + r] = b1[r]
+            d2[a + r] = b2[r]
     return s1, s2, d1, d2
 
 

@@ -131,6 +131,16 @@ def quantisation_error(X: np.ndarray, centers: np.ndarray) -> float:
     return float(d2.mean())
 
 
+def _largest_first(values: np.ndarray, k: int) -> np.ndarray:
+    """Indices of the (at most) ``k`` largest positive ``values``, largest first, ties by index: the first
+    ``k`` of ``np.argsort(-values, kind="stable")`` restricted to values > 0, without sorting all of them."""
+    pos = np.flatnonzero(values > 0)
+    if pos.size > k:
+        v = values[pos]
+        pos = pos[v >= np.partition(v, pos.size - k)[pos.size - k]]  # every value >= the k-th largest
+    return pos[np.argsort(-values[pos], kind="stable")][:k]
+
+
 def _seed_from(random_state) -> int:
     if isinstance(random_state, np.random.RandomState):
         return int(random_state.randint(0, 2**31 - 1))
@@ -336,8 +346,7 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
     @staticmethod
     def _relocate(Z: np.ndarray, C: np.ndarray, d2: np.ndarray, empty: np.ndarray) -> bool:
         """Move the empty nodes onto the worst-quantised samples, distinct in value; False if none is left."""
-        far = np.argsort(-d2, kind="stable")
-        far = far[d2[far] > 0][: 64 * len(empty)]
+        far = _largest_first(d2, 64 * len(empty))
         if far.size == 0:
             return False
         _, first = np.unique(Z[far], axis=0, return_index=True)
@@ -386,7 +395,8 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
         count = np.bincount(labels, minlength=n).astype(np.int64)
         mean = self.cluster_centers_.copy()
         cov = np.zeros((n, dim, dim))
-        order = np.argsort(labels, kind="stable")
+        # stable, so the same permutation with any algorithm: 16-bit labels take numpy's radix sort
+        order = np.argsort(labels.astype(np.int16) if n <= np.iinfo(np.int16).max else labels, kind="stable")
         bounds = np.concatenate([[0], np.cumsum(count)])
         for j in np.flatnonzero(count):  # loop over nodes, not samples
             block = Z[order[bounds[j]:bounds[j + 1]]]

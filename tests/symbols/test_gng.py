@@ -408,3 +408,33 @@ def test_bounded_lloyd_assignment_is_the_full_search():
         C[moved] += rng.normal(0, 0.05 if it % 3 else 0.5, (moved.sum(), 3))  # small and large moves
         if it == 6:
             C[3] = C[4]                                  # two nodes on top of each other
+
+
+def test_two_nearest_is_the_brute_force_ranking_with_ties_to_the_lower_index():
+    """The vectorised (select-based) second-best scan equals ranking the exact distance matrix, ties to the
+    lower index, on a grid with many exact ties, duplicate nodes and a row count that is not a block multiple."""
+    from pipeline.symbols._gng_kernels import squared_distances, two_nearest
+
+    rng = np.random.default_rng(11)
+    X = np.round(rng.normal(size=(1000, 3)), 1)
+    C = X[rng.choice(len(X), 20, replace=False)].copy()
+    C[7] = C[2]                                          # duplicate node: an exact tie for every row
+    D = squared_distances(X, C)
+    order = np.argsort(D, axis=1, kind="stable")         # ties keep the lower index first
+    s1, s2, d1, d2 = two_nearest(X, C)
+    np.testing.assert_array_equal(s1, order[:, 0])
+    np.testing.assert_array_equal(s2, order[:, 1])
+    np.testing.assert_array_equal(d1, D[np.arange(len(X)), order[:, 0]])
+    np.testing.assert_array_equal(d2, D[np.arange(len(X)), order[:, 1]])
+
+
+@pytest.mark.parametrize("k", [1, 5, 64, 400, 2000])
+def test_largest_first_is_the_stable_descending_order_of_the_positive_values(k):
+    from pipeline.symbols.gng import _largest_first
+
+    rng = np.random.default_rng(k)
+    v = np.round(rng.exponential(size=1000), 1)          # many ties
+    v[rng.random(1000) < 0.2] = 0.0                      # zeros are never picked
+    ref = np.argsort(-v, kind="stable")
+    ref = ref[v[ref] > 0][:k]
+    np.testing.assert_array_equal(_largest_first(v, k), ref)
