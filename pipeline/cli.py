@@ -64,7 +64,7 @@ def _ingest_configure(p: argparse.ArgumentParser) -> None:
 
 def _ingest_run(args: argparse.Namespace) -> int:
     from pipeline.errors import PipelineError
-    from pipeline.flightlogs.writer import FlightSpill, SamplesWriter
+    from pipeline.flightlogs.writer import SamplesWriter, write_flight
 
     cfg = _canon_config(args)
     if args.strict:  # check everything first, write nothing on a rejection
@@ -74,15 +74,13 @@ def _ingest_run(args: argparse.Namespace) -> int:
             return rc
     bad = 0
     with SamplesWriter(Path(args.output)) as w:
-        for f in args.files:  # one flight at a time, spilled until it is known to be good (bounded memory)
-            spill = FlightSpill()
+        for f in args.files:  # one flight at a time, block by block, rolled back if rejected (bounded memory)
             try:
-                m = spill.read_log(f, args.format, config=cfg, flight_id=str(f))
+                m = write_flight(w, f, str(f), args.format, config=cfg)
             except PipelineError as e:
                 bad += 1
                 print(f"{f}: REJECTED: {e}", file=sys.stderr)
                 continue
-            spill.replay(str(f), w.write)
             print(f"{f}: {m.format}, {m.n_raw_rows} rows -> {m.n_samples} samples", file=sys.stderr)
     print(f"wrote {args.output} ({w.n_rows} samples)", file=sys.stderr)
     return 1 if bad else 0

@@ -16,11 +16,12 @@ import pyarrow as pa
 from pipeline.errors import FlightLogError, ManifestError
 from pipeline.flightlogs.config import IngestConfig
 from pipeline.flightlogs.manifest import Experiment, discover_experiments, to_local
-from pipeline.flightlogs.writer import FlightSpill, SamplesWriter
+from pipeline.flightlogs.writer import SamplesWriter, write_flight
 from pipeline.flightlogs.visits import (
     VISIT_COLUMNS,
-    VISIT_INPUT,
+    VisitInput,
     cluster_dwells,
+    cluster_means,
     dwell_points,
     radius_visits,
 )
@@ -100,11 +101,12 @@ def _reject_manifest(eid: str, man: Path, err: Exception, base, strict: bool) ->
 
 
 def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: dict[str, list],
-                report: list[FileReport], write_samples):
-    """Ingest one experiment. Each flight is read block by block into a :class:`FlightSpill`; once accepted its
-    samples go to ``write_samples`` and its visit rows are computed (dwells at once; radius visits as soon as the
-    targets' local positions are final), so memory holds one flight's visit input (t, x, y, vx, vy of its valid
-    samples), not its samples -- more only while manifest targets wait for an origin no flight has given yet."""
+                report: list[FileReport], sink):
+    """Ingest one experiment. Each flight is read block by block straight into ``sink`` (:func:`write_flight`:
+    rolled back if the flight is rejected); once accepted its visit rows are computed (dwells at once; radius
+    visits as soon as the targets' local positions are final), so memory holds one flight's visit input
+    (:class:`VisitInput`: t, x, y and two slow masks of its valid samples), not its samples -- more only while
+    manifest targets wait for an origin no flight has given yet."""
     origin = exp.origin  # else the first accepted geodetic flight's first fix (never changes once set)
     vc = config.visits
     where = str(exp.manifest or exp.folder)
@@ -141,10 +143,10 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
                "sha256": None, "format": None, "n_samples": 0, "duration_s": None, "t0_utc": None,
                "origin_lat": None, "origin_lon": None, "origin_alt": None, "status": "rejected", "reason": None,
                "synthetic": exp.synthetic}
-        spill = FlightSpill()
+        samples = VisitInput(vc.v_dwell)   # what visits read of the flight, filled block by block
         try:
-            m = spill.read_log(fe.path, fe.format, config=config.canon, origin=origin, flight_id=fid,
-                               mcap_topic=fe.topic)
+            m = write_flight(sink, fe.path, fid, fe.format, observer=samples, config=config.canon, origin=origin,
+                             mcap_topic=fe.topic)
         except FlightLogError as e:
             if config.strict:
                 raise
@@ -161,7 +163,6 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
             rec.format = m.format
             rec.n_raw_rows, rec.n_rows_kept, rec.n_invalid_rows = m.n_raw_rows, m.n_rows_kept, m.n_invalid_rows
             rec.warnings = list(m.warnings)
-            samples = spill.replay(fid, write_samples, keep=VISIT_INPUT)   # visits read the valid samples
             if exp.targets:
                 pending.append((fid, fe.uav_id, samples))
                 if targets_final():
@@ -190,15 +191,31 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
                                   for i, p in zip(ids, targets["pos"]))
     elif dwells:
         dw = pl.concat(dwells).sort(["t_arrive", "flight_id"])
-        lab = cluster_dwells(dw.select("x", "y").to_numpy(), vc)
+        xy = dw.select("x", "y").to_numpy()
+        lab = cluster_dwells(xy, vc)
         dw = dw.with_columns(target_id=pl.Series(lab + 1, dtype=pl.Int32))
-        cent = dw.group_by("target_id").agg(pl.col("x").mean(), pl.col("y").mean()).sort("target_id")
-        out["exp_targets"].extend((exp.experiment_id, int(t), float(x), float(y), float("nan"), "dwell")
-                                  for t, x, y in cent.iter_rows())
+        out["exp_targets"].extend((exp.experiment_id, int(t) + 1, float(x), float(y), float("nan"), "dwell")
+                                  for t, (x, y) in zip(*cluster_means(xy, lab)))
         out["visits"].append(dw)
     if exp.pilot_allocation:
         for u, seq in sorted(exp.pilot_allocation.items()):
             out["pilot_plans"].extend((exp.experiment_id, u, k, t) for k, t in enumerate(seq))
+
+
+class _Blocks:
+    """The in-memory samples sink of :func:`ingest_experiments` (``write_flight``'s mark/write/rollback)."""
+
+    def __init__(self, blocks: list):
+        self.blocks = blocks
+
+    def mark(self) -> int:
+        return len(self.blocks)
+
+    def write(self, tab) -> None:
+        self.blocks.append(tab)
+
+    def rollback(self, mark: int) -> None:
+        del self.blocks[mark:]
 
 
 def ingest_experiments(experiments: list, config: IngestConfig, base: Path | None = None,
@@ -216,7 +233,7 @@ def ingest_experiments(experiments: list, config: IngestConfig, base: Path | Non
             eid, man, err = exp
             report.append(_reject_manifest(eid, man, err, base, config.strict))
             continue
-        _experiment(exp, config, base, out, report, out["samples"].append if samples is None else samples.write)
+        _experiment(exp, config, base, out, report, _Blocks(out["samples"]) if samples is None else samples)
     tables = empty_tables()
     if out["flights"]:
         tables["flights"] = pl.DataFrame(out["flights"], schema=FLIGHT_SCHEMA)

@@ -3,11 +3,12 @@ from __future__ import annotations
 
 import numpy as np
 import polars as pl
+import pyarrow as pa
 from scipy.cluster.hierarchy import fcluster, linkage
 
 from pipeline.flightlogs.config import VisitConfig
 
-__all__ = ["radius_visits", "dwell_points", "cluster_dwells", "VISIT_COLUMNS", "VISIT_INPUT"]
+__all__ = ["radius_visits", "dwell_points", "cluster_dwells", "cluster_means", "VisitInput", "VISIT_COLUMNS", "VISIT_INPUT"]
 
 VISIT_COLUMNS = ("flight_id", "experiment_id", "uav_id", "target_id", "t_arrive", "t_leave", "x", "y")
 VISIT_INPUT = ("t", "x", "y", "vx", "vy", "valid")   # the samples columns visits and dwells read
@@ -30,29 +31,77 @@ def _merge(starts, ends, t, max_gap):
 _SLICE = 1 << 20
 
 
-def _valid_xy(samples: pl.DataFrame, v_dwell: float, null_is_slow: bool):
-    """t, x, y of the valid samples and whether each is slow (horizontal speed below ``v_dwell``; a null velocity
-    counts as slow when ``null_is_slow``). Built a slice at a time: the extra memory is three float columns and a
-    mask of the valid rows, not copies of the five columns read (a 10 M-sample flight: ~250 MB, not ~750 MB)."""
-    fill = 0.0 if null_is_slow else np.inf
-    n = int(samples["valid"].sum() or 0)
-    t, x, y, slow = np.empty(n), np.empty(n), np.empty(n), np.empty(n, bool)
-    k = 0
-    for s0 in range(0, samples.height, _SLICE):
-        s = samples.slice(s0, _SLICE).select(VISIT_INPUT).filter(pl.col("valid"))
-        m = s.height
-        t[k:k + m], x[k:k + m], y[k:k + m] = s["t"].to_numpy(), s["x"].to_numpy(), s["y"].to_numpy()
-        slow[k:k + m] = np.hypot(s["vx"].fill_null(fill).to_numpy(), s["vy"].fill_null(fill).to_numpy()) < v_dwell
-        k += m
-    return t, x, y, slow
+def _np(col: pa.ChunkedArray, null) -> np.ndarray:
+    """A column as numpy, nulls as ``null`` (NaN for floats: what polars' ``to_numpy`` gives)."""
+    return (col.fill_null(null) if col.null_count else col).to_numpy()
 
 
-def radius_visits(samples: pl.DataFrame, targets: np.ndarray, target_ids: np.ndarray, config: VisitConfig,
+class VisitInput:
+    """What visits and dwells read of one flight: t, x, y of its valid samples and whether each is slow
+    (horizontal speed below ``v_dwell``), once with a null velocity counting as slow (``radius_visits``) and once
+    as fast (``dwell_points``). Filled a block at a time (``add``; ``clear`` starts again), so a flight read
+    block by block never needs its samples frame: 26 bytes a valid sample (a 10 M-sample flight: ~265 MB),
+    assembled into contiguous arrays one block at a time (``arrays``)."""
+
+    def __init__(self, v_dwell: float):
+        self.v_dwell = float(v_dwell)
+        self._parts: list[tuple[np.ndarray, ...]] = []
+        self._arrays = None
+
+    @classmethod
+    def of(cls, samples: pl.DataFrame, v_dwell: float) -> "VisitInput":
+        vi = cls(v_dwell)
+        for s0 in range(0, samples.height, _SLICE):   # a slice at a time: no copy of the five columns read
+            vi.add(samples.slice(s0, _SLICE))
+        return vi
+
+    def add(self, block: pl.DataFrame | pa.Table) -> None:
+        tab = block.to_arrow() if isinstance(block, pl.DataFrame) else block
+        valid = _np(tab.column("valid"), False)
+
+        def col(name, fill=np.nan):
+            return _np(tab.column(name), fill)[valid]
+
+        vx_inf, vy_inf, vx_0, vy_0 = col("vx", np.inf), col("vy", np.inf), col("vx", 0.0), col("vy", 0.0)
+        self._parts.append((col("t"), col("x"), col("y"), np.hypot(vx_inf, vy_inf) < self.v_dwell,
+                            np.hypot(vx_0, vy_0) < self.v_dwell))
+        self._arrays = None
+
+    def clear(self) -> None:
+        self._parts.clear()
+        self._arrays = None
+
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """(t, x, y, slow, slow_if_null) as contiguous arrays (built once; the parts are released as copied)."""
+        if self._arrays is None:
+            n = sum(len(p[0]) for p in self._parts)
+            out = (np.empty(n), np.empty(n), np.empty(n), np.empty(n, bool), np.empty(n, bool))
+            k = 0
+            self._parts.reverse()
+            while self._parts:
+                part = self._parts.pop()
+                for o, a in zip(out, part):
+                    o[k:k + len(a)] = a
+                k += len(part[0])
+            self._parts = [out]
+            self._arrays = out
+        return self._arrays
+
+
+def _visit_input(samples: "pl.DataFrame | VisitInput", v_dwell: float) -> tuple[np.ndarray, ...]:
+    if isinstance(samples, VisitInput):
+        if samples.v_dwell != float(v_dwell):
+            raise ValueError(f"VisitInput built for v_dwell={samples.v_dwell}, used with {v_dwell}")
+        return samples.arrays()
+    return VisitInput.of(samples, v_dwell).arrays()
+
+
+def radius_visits(samples: "pl.DataFrame | VisitInput", targets: np.ndarray, target_ids: np.ndarray, config: VisitConfig,
                   min_stay_s: float = 0.0) -> pl.DataFrame:
     """Visits of one flight to known targets: stays within ``visit_radius`` (horizontal) with at least
     ``min_stay_s`` of speed below ``v_dwell``; stays separated by less than ``t_dwell`` (an overshoot and
     return) are one visit. Columns: target_id, t_arrive, t_leave, x, y."""
-    t, x, y, slow = _valid_xy(samples, config.v_dwell, null_is_slow=True)
+    t, x, y, _, slow = _visit_input(samples, config.v_dwell)
     rows = []
     if t.size == 0:
         return pl.DataFrame(schema={"target_id": pl.Int32, "t_arrive": pl.Float64, "t_leave": pl.Float64,
@@ -71,9 +120,9 @@ def radius_visits(samples: pl.DataFrame, targets: np.ndarray, target_ids: np.nda
                                       "x": pl.Float64, "y": pl.Float64}, orient="row")
 
 
-def dwell_points(samples: pl.DataFrame, config: VisitConfig) -> pl.DataFrame:
+def dwell_points(samples: "pl.DataFrame | VisitInput", config: VisitConfig) -> pl.DataFrame:
     """Dwells of one flight: horizontal speed below ``v_dwell`` for at least ``t_dwell``, away from take-off."""
-    t, x, y, slow = _valid_xy(samples, config.v_dwell, null_is_slow=False)
+    t, x, y, slow, _ = _visit_input(samples, config.v_dwell)
     schema = {"t_arrive": pl.Float64, "t_leave": pl.Float64, "x": pl.Float64, "y": pl.Float64}
     if t.size == 0:
         return pl.DataFrame(schema=schema)
@@ -136,3 +185,15 @@ def cluster_dwells(points: np.ndarray, config: VisitConfig) -> np.ndarray:
     remap = np.empty(lab.max() + 1, np.int64)
     remap[np.unique(lab)[order]] = np.arange(order.size)
     return remap[lab]
+
+
+def cluster_means(points: np.ndarray, labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sorted labels, mean point of each): each mean is numpy's pairwise sum over the cluster's points in their
+    order, divided by the count -- the same bytes on every run (polars' parallel group-by mean is not: on 37,885
+    dwells it gave 19 different last bits in 20 runs)."""
+    order = np.argsort(labels, kind="stable")
+    ids, start = np.unique(labels[order], return_index=True)
+    stop = np.append(start[1:], len(order))
+    x, y = points[order, 0], points[order, 1]   # contiguous columns: np.add.reduce sums pairwise
+    return ids, np.array([(np.add.reduce(x[a:b]) / (b - a), np.add.reduce(y[a:b]) / (b - a))
+                          for a, b in zip(start, stop)]).reshape(-1, 2)

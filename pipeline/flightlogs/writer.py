@@ -1,21 +1,22 @@
-"""The one writer of ``samples`` Parquet files (the ``ingest`` stage, ``flyinf ingest``), and the spill that holds
-a flight's blocks until the flight is known to be good."""
+"""The one writer of ``samples`` Parquet files (the ``ingest`` stage, ``flyinf ingest``) and the one way a flight log
+goes into it (``write_flight``: block by block, rolled back if the flight turns out bad)."""
 from __future__ import annotations
 
 import contextlib
-import tempfile
+import os
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
 import polars as pl
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipeline.flightlogs.core import FlightMeta
 from pipeline.io import atomic_path
-from pipeline.schemas import polars_schema, schema, validate
+from pipeline.schemas import schema, validate
 
-__all__ = ["SamplesWriter", "FlightSpill", "ROW_GROUP"]
+__all__ = ["SamplesWriter", "write_flight", "ROW_GROUP"]
 
 ROW_GROUP = 1 << 20
 
@@ -27,28 +28,43 @@ class SamplesWriter:
     Rows are buffered into row groups of exactly ``row_group`` rows, so the bytes depend only on the rows
     written, not on how they were split into ``write`` calls (deterministic output for any block size). A row
     group is encoded by one background thread (pyarrow releases the GIL) while the caller goes on; row groups
-    are written in order, and ``__exit__`` waits for them (an error is raised there or at the next write)."""
+    are written in order, and ``__exit__`` waits for them (an error is raised there or at the next write).
+
+    Flights are written as they are read, before they are known to be good: ``mark()`` before a flight,
+    ``rollback(mark)`` drops everything written since. Rows still buffered are simply dropped; when some were
+    already encoded, their range is recorded and ``__exit__`` rewrites the file without them, so the result is
+    byte for byte the file the kept rows alone would give (a slow path for a flight rejected after its first
+    ``row_group`` rows; a file rejected in its first block never reaches it)."""
 
     def __init__(self, path: str | Path, row_group: int = ROW_GROUP):
         self.path = Path(path)
         self.schema = schema("samples")
         self.row_group = row_group
         self._stack = contextlib.ExitStack()
+        self._tmp: Path | None = None
         self._writer = None
         self._pending: list[pa.Table] = []
         self._n_pending = 0
-        self.n_rows = 0
+        self._encoded = 0                         # rows handed to the Parquet writer (dropped ones included)
+        self._dropped: list[tuple[int, int]] = []  # [start, stop) ranges of encoded rows to leave out
         self._pool: ThreadPoolExecutor | None = None
         self._inflight = None   # the row group being encoded
 
+    @property
+    def n_rows(self) -> int:
+        """Rows written and not rolled back."""
+        return self._encoded + self._n_pending - sum(b - a for a, b in self._dropped)
+
     def __enter__(self) -> "SamplesWriter":
-        tmp = self._stack.enter_context(atomic_path(self.path, ".parquet"))
-        floats = [f.name for f in self.schema if f.type == pa.float64()]
-        self._writer = self._stack.enter_context(pq.ParquetWriter(
-            tmp, self.schema, compression="lz4", use_dictionary=["flight_id"],
-            write_statistics=True, column_encoding={c: "BYTE_STREAM_SPLIT" for c in floats}))
+        self._tmp = self._stack.enter_context(atomic_path(self.path, ".parquet"))
+        self._writer = self._parquet_writer(self._tmp)
         self._pool = self._stack.enter_context(ThreadPoolExecutor(max_workers=1))
         return self
+
+    def _parquet_writer(self, path: Path) -> pq.ParquetWriter:
+        floats = [f.name for f in self.schema if f.type == pa.float64()]
+        return pq.ParquetWriter(path, self.schema, compression="lz4", use_dictionary=["flight_id"],
+                                write_statistics=True, column_encoding={c: "BYTE_STREAM_SPLIT" for c in floats})
 
     def write(self, data: pl.DataFrame | pa.Table) -> None:
         s, n = 0, (data.height if isinstance(data, pl.DataFrame) else data.num_rows)
@@ -62,12 +78,28 @@ class SamplesWriter:
             if self._n_pending >= self.row_group:
                 self._flush(self.row_group)
 
+    def mark(self) -> int:
+        """The position of the next row written, for :meth:`rollback`."""
+        return self._encoded + self._n_pending
+
+    def rollback(self, mark: int) -> None:
+        """Drop every row written since ``mark`` (from :meth:`mark`)."""
+        if mark >= self._encoded + self._n_pending:
+            return
+        if mark < self._encoded:
+            self._dropped.append((mark, self._encoded))
+            mark = self._encoded
+        keep = mark - self._encoded
+        buf = pa.concat_tables(self._pending).slice(0, keep) if keep else None
+        self._pending = [buf] if keep else []
+        self._n_pending = keep
+
     def _flush(self, n: int) -> None:
         buf = pa.concat_tables(self._pending) if len(self._pending) > 1 else self._pending[0]
         part, rest = buf.slice(0, n), buf.slice(n)
         self._wait()
         self._inflight = self._pool.submit(self._writer.write_table, part, row_group_size=n)
-        self.n_rows += part.num_rows
+        self._encoded += part.num_rows
         self._pending = [rest] if rest.num_rows else []
         self._n_pending = rest.num_rows
 
@@ -76,69 +108,77 @@ class SamplesWriter:
             f, self._inflight = self._inflight, None
             f.result()
 
+    def _without_dropped(self) -> None:
+        """Rewrite the temporary file without the dropped ranges (row groups re-cut: the bytes of a direct write)."""
+        spec = self._tmp.with_name(self._tmp.name + ".spec")
+        os.replace(self._tmp, spec)
+        try:
+            with SamplesWriter(self._tmp, self.row_group) as w:
+                pos = 0
+                for batch in pq.ParquetFile(spec).iter_batches(batch_size=self.row_group):
+                    idx = np.arange(pos, pos + batch.num_rows)
+                    pos += batch.num_rows
+                    keep = np.ones(batch.num_rows, bool)
+                    for a, b in self._dropped:
+                        keep &= (idx < a) | (idx >= b)
+                    if keep.any():
+                        w.write(pa.Table.from_batches([batch]).filter(pa.array(keep)))
+        finally:
+            spec.unlink(missing_ok=True)
+
     def __exit__(self, *exc):
         if exc[0] is None:
             try:
                 if self._n_pending:
                     self._flush(self._n_pending)
                 self._wait()
-                if self.n_rows == 0:  # an empty table still has a valid footer and schema
+                if self._encoded == 0:  # an empty table still has a valid footer and schema
                     self._writer.write_table(self.schema.empty_table())
+                self._writer.close()
+                if self._dropped:
+                    self._without_dropped()
             except BaseException as e:
+                self._close_quietly()
                 if self._stack.__exit__(type(e), e, e.__traceback__):
                     return True
                 raise
         else:
-            try:
-                self._wait()
-            except Exception:
-                pass  # the caller's error is the one to raise
+            self._close_quietly()
         return self._stack.__exit__(*exc)
 
-
-class FlightSpill:
-    """One flight's grid blocks on their way from the canonicaliser (``read_log_into``'s ``emit``/``restart``) to a
-    samples sink: spilled to an anonymous temporary Arrow IPC file, so memory holds a block rather than the flight,
-    and a flight rejected half-way (a bad cell in block 50, a re-read as one block) leaves nothing behind."""
-
-    def __init__(self):
-        self._fh = None
-        self._writer = None
-
-    def add(self, table: pa.Table) -> None:
-        if self._writer is None:
-            self._fh = tempfile.TemporaryFile()
-            self._writer = pa.ipc.new_stream(self._fh, table.schema)
-        self._writer.write_table(table)
-
-    def read_log(self, path: str | Path, format: str | None = None, **kw) -> FlightMeta:
-        """``read_log_into`` into this spill (``kw``: its keywords); on an error nothing is kept and it is raised."""
-        from pipeline.flightlogs.readers import read_log_into
-
+    def _close_quietly(self) -> None:
         try:
-            return read_log_into(path, self.add, self.discard, format, **kw)
-        except BaseException:
-            self.discard()
-            raise
-
-    def discard(self) -> None:
-        if self._fh is not None:
-            self._fh.close()
-        self._fh = self._writer = None
-
-    def replay(self, flight_id: str, write, keep: tuple[str, ...] = ()) -> pl.DataFrame:
-        """Pass the flight's blocks, with their ``flight_id`` column, to ``write`` in order; return the ``keep``
-        columns of its valid samples (copied, so each block is released as it goes)."""
-        kept = []
-        if self._writer is not None:
+            self._wait()
+        except Exception:
+            pass  # the caller's error is the one to raise
+        with contextlib.suppress(Exception):
             self._writer.close()
-            self._fh.seek(0)
-            for batch in pa.ipc.open_stream(self._fh):
-                tab = pa.Table.from_batches([batch])
-                write(tab.add_column(0, "flight_id", pa.repeat(pa.scalar(flight_id, pa.string()), tab.num_rows)))
-                if keep:
-                    cols = list(dict.fromkeys((*keep, "valid")))
-                    kept.append(pl.from_arrow(tab.select(cols)).filter(pl.col("valid")).select(keep))
-            self.discard()
-        sch = polars_schema("samples")
-        return pl.concat(kept) if kept else pl.DataFrame(schema={k: sch[k] for k in keep})
+
+
+def write_flight(sink, path: str | Path, flight_id: str, format: str | None = None, observer=None,
+                 **kw) -> FlightMeta:
+    """Read one flight log block by block (``read_log_into``; ``kw``: its keywords) straight into ``sink`` (a
+    :class:`SamplesWriter` or anything with its ``mark``/``write``/``rollback``), each block with its
+    ``flight_id`` column, and to ``observer.add`` (e.g. a ``visits.VisitInput``) without it. A re-read as one
+    block (``Restart``) or an error rolls back what the flight wrote (``observer.clear()``), so a flight rejected
+    half-way leaves nothing; the error is raised. Returns the flight's meta."""
+    from pipeline.flightlogs.readers import read_log_into
+
+    mark = sink.mark()
+    fid = pa.scalar(flight_id, pa.string())
+
+    def emit(tab: pa.Table) -> None:
+        sink.write(tab.add_column(0, "flight_id", pa.repeat(fid, tab.num_rows)))
+        if observer is not None:
+            observer.add(tab)
+
+    def restart() -> None:
+        sink.rollback(mark)
+        if observer is not None:
+            observer.clear()
+
+    try:
+        return read_log_into(path, emit, restart, format, flight_id=flight_id, **kw)
+    except BaseException:
+        restart()
+        raise

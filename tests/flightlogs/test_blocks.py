@@ -152,6 +152,41 @@ def test_writer_bytes_do_not_depend_on_how_rows_arrive(tmp_path):
     assert len(set(outs)) == 1
 
 
+@pytest.mark.parametrize("b_rows", [200, 1000])   # B still buffered / B partly encoded already (rewrite at exit)
+def test_writer_rollback_gives_the_bytes_of_never_writing_the_rows(tmp_path, b_rows):
+    f = tmp_path / "gappy.csv"
+    _gappy_frame().write_csv(f)
+    s = read_log(f).samples                                              # 1201 rows
+    s = pl.concat([s, s.with_columns(pl.lit("b").alias("flight_id")), s.with_columns(pl.lit("c").alias("flight_id"))])
+    a, b, c = s.slice(0, 700), s.slice(700, b_rows), s.slice(1800, 1500)
+    assert b.height == b_rows
+    with SamplesWriter(tmp_path / "direct.parquet", row_group=1000) as w:
+        w.write(a)
+        w.write(c)
+    with SamplesWriter(tmp_path / "rolled.parquet", row_group=1000) as w:
+        w.write(a)
+        m = w.mark()
+        for k in range(0, b.height, 400):
+            w.write(b.slice(k, 400))
+        w.rollback(m)
+        w.rollback(w.mark())                 # nothing since: no-op
+        assert w.n_rows == a.height
+        w.write(c)
+        assert w.n_rows == a.height + c.height
+    assert _digest(tmp_path / "rolled.parquet") == _digest(tmp_path / "direct.parquet")
+    assert not list(tmp_path.glob(".rolled.parquet*"))   # no temporary file left
+
+
+def test_writer_rollback_of_every_row_leaves_a_valid_empty_table(tmp_path):
+    f = tmp_path / "gappy.csv"
+    _gappy_frame().write_csv(f)
+    s = read_log(f).samples
+    with SamplesWriter(tmp_path / "s.parquet", row_group=500) as w:
+        w.write(s)
+        w.rollback(0)
+    assert read_table(tmp_path / "s.parquet", "samples").height == 0
+
+
 def test_writer_leaves_nothing_on_error(tmp_path):
     out = tmp_path / "s.parquet"
     with pytest.raises(RuntimeError):

@@ -316,6 +316,10 @@ def test_a_flight_rejected_after_its_first_blocks_leaves_no_rows(tmp_path):
     assert sorted(s["flight_id"].unique().to_list()) == ["exp1/uav1.csv", "exp1/uav2.csv"]
     good = ingest_experiments(discover_experiments(root), IngestConfig(), base=tmp_path)
     assert s.equals(good.tables["samples"])
+    from pipeline.flightlogs.writer import SamplesWriter
+    with SamplesWriter(tmp_path / "good.parquet") as w:   # the bytes of never having written the bad flight
+        w.write(good.tables["samples"])
+    assert (out / "samples.parquet").read_bytes() == (tmp_path / "good.parquet").read_bytes()
     assert "exp1/uav3.csv" not in read_table(out / "visits.parquet", "visits")["flight_id"].to_list()
 
 
@@ -332,3 +336,17 @@ def test_a_recording_gap_splits_a_dwell_and_short_pieces_are_dropped():
     assert d["t_arrive"].to_list() == pytest.approx([5.0, 12.0])
     assert d["t_leave"].to_list() == pytest.approx([8.9, 14.9])
     assert d["x"].to_list() == pytest.approx([5.0, 5.0])
+
+
+def test_cluster_means_are_the_numpy_means_and_do_not_depend_on_the_run():
+    from pipeline.flightlogs.visits import cluster_means
+
+    rng = np.random.default_rng(3)
+    pts = rng.normal(size=(40_000, 2)) * 1e3
+    lab = rng.integers(0, 7, len(pts))
+    ids, means = cluster_means(pts, lab)
+    assert ids.tolist() == list(range(7))
+    for k in range(7):
+        assert means[k].tolist() == [pts[lab == k, 0].mean(), pts[lab == k, 1].mean()]
+    runs = {cluster_means(pts, lab)[1].tobytes() for _ in range(10)}
+    assert len(runs) == 1
