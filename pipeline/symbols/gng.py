@@ -299,7 +299,8 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
                     continue
                 far = members[np.argmax(d1[members])]
                 trial[j] = 0.5 * (C[h] + Z[far])   # split the highest-error cell towards its worst sample
-            trial, sse_t, its = self._lloyd(Z, trial)
+            # the bounds start from C's exact first/second distances (only the moved nodes drift): no full search
+            trial, sse_t, its = self._lloyd(Z, trial, start=(s1, d1, d2, C))
             total += its
             if sse_t < sse:
                 C, sse = trial, sse_t
@@ -313,18 +314,24 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
         self._ages[pairs % n, pairs // n] = 0
         return total
 
-    def _lloyd(self, Z: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, float, int]:
+    def _lloyd(self, Z: np.ndarray, C: np.ndarray, start=None) -> tuple[np.ndarray, float, int]:
         """At most ``refine`` Lloyd iterations from ``C`` (updated in place), stopping once the assignment is
         stable or an iteration improves the quantisation error by less than ``_LLOYD_RTOL``; a node that wins no
         sample is moved onto the worst-quantised sample. Returns (C, SSE of C, iterations). The assignment
-        carries Hamerly bounds from one iteration to the next (exact: the same labels as a full search)."""
+        carries Hamerly bounds from one iteration to the next (exact: the same labels as a full search); ``start``
+        = (nearest, d_nearest^2, d_second^2, nodes) of every sample for some ``nodes`` seeds them, so the first
+        iteration searches only the samples the move from ``nodes`` to ``C`` may have changed."""
         prev = None
         last = np.inf
         m = Z.shape[0]
-        labels = np.zeros(m, np.int64)
-        upper, lower = np.empty(m), np.empty(m)
-        C_prev = C.copy()
-        first = True
+        if start is None:
+            labels = np.zeros(m, np.int64)
+            upper, lower = np.empty(m), np.empty(m)
+            C_prev = C.copy()
+            first = True
+        else:
+            labels, upper, lower, C_prev = start[0].copy(), np.sqrt(start[1]), np.sqrt(start[2]), start[3].copy()
+            first = False
         for it in range(1, self.refine + 1):
             d2, sums, count = assign_and_sum(Z, C, C_prev, labels, upper, lower, first)
             first = False
