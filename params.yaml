@@ -125,6 +125,8 @@ ingest:                  # flight logs -> flights, samples, visits (stage `inges
     gap_s: 1.0           # raw gaps longer than this stay gaps (valid = false) [s]
     smooth_s: 0.5        # Savitzky-Golay window of velocities derived from positions [s]
     max_backwards_fraction: 0.01  # more backwards timestamps than this fraction rejects the file
+    max_gap_s: 86400.0   # a timestamp this far after the previous one rejects the file (a corrupted stamp) [s]
+    max_speed: 150.0     # a row jumping faster than this from the last kept one (or logging a faster velocity) is dropped [m/s]
     mcap_topic: null     # ROS 2 topic to read (null = auto, odometry preferred; a manifest may name one)
   visits:                # target visits and dwell detection (pipeline.flightlogs.VisitConfig)
     visit_radius: 0.5    # a visit = a stop within this horizontal radius of a target [m]

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-__all__ = ["valid_grid", "interp_rows"]
+__all__ = ["valid_grid", "interp_rows", "plausible_rows"]
 
 _EPS = 1e-6
 
@@ -76,3 +76,26 @@ def interp_rows(tg: np.ndarray, tv: np.ndarray, fp: np.ndarray) -> np.ndarray:
                         v = f[j]
                 o[g] = v
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def plausible_rows(t, x, y, z, ok, prev, max_speed):
+    """Which rows to keep, in order: a row is kept when ``ok`` and its position is finite and within
+    ``max_speed * dt`` (3-D) of the last kept row -- ``prev`` = (t, x, y, z) of the last kept row before these,
+    NaN when there is none. A glitch is dropped and the track goes on from the last good row."""
+    n = t.shape[0]
+    keep = np.zeros(n, np.bool_)
+    lt, lx, ly, lz = prev[0], prev[1], prev[2], prev[3]
+    has = not np.isnan(lt)
+    for i in range(n):
+        if not ok[i] or not (np.isfinite(x[i]) and np.isfinite(y[i]) and np.isfinite(z[i])):
+            continue
+        if has:
+            dx, dy, dz = x[i] - lx, y[i] - ly, z[i] - lz
+            reach = max_speed * (t[i] - lt)
+            if dx * dx + dy * dy + dz * dz > reach * reach:
+                continue
+        keep[i] = True
+        lt, lx, ly, lz = t[i], x[i], y[i], z[i]
+        has = True
+    return keep

@@ -8,6 +8,7 @@ import threading
 from pathlib import Path
 from typing import Iterator
 
+import numpy as np
 import polars as pl
 
 from pipeline.errors import FlightLogError
@@ -95,7 +96,23 @@ def csv_blocks(path: Path, names: list[str], dtypes: dict,
     line = 2
     while cur is not None:
         nxt = next(it, None)
+        if nxt is None:
+            cur = _without_blank_tail(cur)
         if cur.height or (nxt is None and line > 2):  # an empty last block only to say "last"
             yield line, cur, nxt is None
         line += cur.height
         cur = nxt
+
+
+def _without_blank_tail(df: pl.DataFrame) -> pl.DataFrame:
+    """The last block without the blank lines that end the file (as editors leave them): rows whose every
+    cell is empty or whitespace. Blank lines inside the data are not dropped (their line is named)."""
+    if df.height == 0:
+        return df
+    blank = pl.all_horizontal([(pl.col(c).is_null() | (pl.col(c).str.strip_chars() == "")) if df[c].dtype == pl.String
+                               else pl.col(c).is_null() for c in df.columns])
+    b = df.select(blank).to_series().to_numpy()
+    if not b[-1]:
+        return df
+    keep = b.size - int(np.argmin(b[::-1])) if not b.all() else 0
+    return df.head(keep)

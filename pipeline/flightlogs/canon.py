@@ -32,7 +32,7 @@ from pipeline.flightlogs.core import (
     unwrap,
     wrap_pi,
 )
-from pipeline.flightlogs._resample import interp_rows, valid_grid
+from pipeline.flightlogs._resample import interp_rows, plausible_rows, valid_grid
 
 __all__ = ["Canonicaliser", "Restart", "canonicalise", "feed_blocks"]
 
@@ -95,6 +95,8 @@ class Canonicaliser:
         self.reader_warnings: list[str] = []
         self.n_raw = self.n_invalid = self.n_dup = self.n_back = self.n_kept = 0
         self.first_back: tuple[str, float, float] | None = None
+        self.n_implausible = 0
+        self.first_implausible: str | None = None
         self.t_first: float | None = None
         self.run_max = -np.inf
         self.k_next = 0              # next grid index to emit
@@ -142,6 +144,7 @@ class Canonicaliser:
                 self.n_back += nb
                 order = np.argsort(t, kind="stable")
         ts = t if order is None else t[order]
+        self._check_gaps(raw, ts, order, prev_max)
         dup = np.empty(n, bool)
         dup[0] = ts[0] == prev_max
         np.equal(ts[1:], ts[:-1], out=dup[1:])
@@ -175,6 +178,19 @@ class Canonicaliser:
         self.n_kept += n_sel
         self._grid(last=False, raw=raw, rows=rows, n_sel=n_sel)
 
+    def _check_gaps(self, raw: RawLog, ts: np.ndarray, order, prev_max: float) -> None:
+        """A forward jump longer than ``max_gap_s`` (a corrupted stamp) is an error naming its row: the grid would
+        span it."""
+        gap = self.config.max_gap_s
+        if ts.size > 1 and float(ts[-1] - ts[0]) <= gap and not (np.isfinite(prev_max) and ts[0] - prev_max > gap):
+            return  # the usual case: the whole block is shorter than one allowed gap
+        d = np.diff(ts, prepend=prev_max if np.isfinite(prev_max) else ts[0])
+        if np.any(d > gap):
+            j = int(np.argmax(d > gap))
+            i = j if order is None else int(order[j])
+            raise self._error(f"{raw.row_label} {raw.row0 + i}: timestamp jumps forward by {float(d[j]):.6g} s "
+                              f"(more than max_gap_s {self.config.max_gap_s:g} s): a corrupted timestamp?")
+
     # ------------------------------------------------------------------------------------------------ grid
     def _body(self, raw: RawLog, rows) -> dict:
         """This block's kept raw samples (views where they are contiguous), t relative to the first stamp."""
@@ -195,6 +211,35 @@ class Canonicaliser:
             body["yaw"] = unwrap(np.concatenate(([prev], yw)))[1:] if prev is not None else unwrap(yw)
         return body
 
+    def _plausible(self, body: dict, raw: RawLog, rows) -> dict:
+        """Drop the kept rows that are physically impossible: a logged speed above ``max_speed`` (or infinite),
+        a non-finite position, or a position more than ``max_speed * dt`` from the last plausible row (a bit
+        flip, a GPS glitch). Nothing is copied when every row passes (the usual case)."""
+        vmax = self.config.max_speed
+        ok = np.ones(body["t"].size, bool)
+        if "vx" in body:
+            with np.errstate(over="ignore", invalid="ignore"):   # 1e300 m/s overflows to inf: rejected
+                sp = np.sqrt(body["vx"] ** 2 + body["vy"] ** 2 + body["vz"] ** 2)
+            ok &= ~(sp > vmax)              # NaN (velocity unknown) passes; inf does not
+        c = self.carry
+        prev = np.array([c["t"], c["x"], c["y"], c["z"]] if c is not None else [np.nan] * 4)
+        keep = plausible_rows(body["t"], body["x"], body["y"], body["z"], ok, prev, vmax)
+        n_bad = int(keep.size - np.count_nonzero(keep))
+        if not n_bad:
+            return body
+        if self.first_implausible is None:
+            j = int(np.argmin(keep))
+            i = (rows.start or 0) + j if isinstance(rows, slice) else int(rows[j])
+            why = (f"logged speed {float(sp[j]):.4g} m/s" if "vx" in body and not ok[j]
+                   else "non-finite position" if not all(np.isfinite(body[k][j]) for k in "xyz")
+                   else "position jump")
+            self.first_implausible = f"{raw.row_label} {raw.row0 + i} ({why})"
+        self.n_implausible += n_bad
+        self.n_kept -= n_bad
+        if not keep.any():
+            return {}
+        return {k: v[keep] for k, v in body.items()}
+
     def _grid(self, last: bool, raw: RawLog | None = None, rows=None, n_sel: int = 0) -> None:
         """Emit the grid points up to this block's last kept sample (up to the last stamp when ``last``)."""
         if self.t_first is None:
@@ -202,6 +247,8 @@ class Canonicaliser:
         rate = self.config.rate_hz
         tol = 1e-6 * max(1.0, rate)
         body = self._body(raw, rows) if n_sel else {}
+        if body:
+            body = self._plausible(body, raw, rows)
         c = self.carry
         if body:
             tv = np.concatenate(([c["t"]], body["t"])) if c is not None else body["t"]
@@ -317,8 +364,14 @@ class Canonicaliser:
                               f"{self.n_back} of {self.n_raw} rows go backwards, expected at most "
                               f"{cfg.max_backwards_fraction:.0%}")
         if self.n_valid == 0:
+            extra = f"; {self.n_implausible} implausible (first at {self.first_implausible})" if self.n_implausible else ""
             raise self._error(f"none of the {self.n_raw} rows has a usable position (no GPS fix / all rows "
-                              "flagged invalid)")
+                              f"flagged invalid{extra})")
+        if self.n_implausible > self.n_kept:
+            raise self._error(f"{self.n_implausible} of {self.n_raw} rows are physically implausible (faster than "
+                              f"max_speed {cfg.max_speed:g} m/s from the previous good row; first at "
+                              f"{self.first_implausible}): more than the {self.n_kept} plausible ones, so the track "
+                              "itself is in doubt")
         if self.derive and self.parts:  # Savitzky-Golay needs both sides of a sample: over the whole grid
             vg = np.concatenate([p["valid"] for p in self.parts])
             bounds = np.cumsum([0] + [p["t"].size for p in self.parts])
@@ -341,6 +394,9 @@ class Canonicaliser:
             warnings.append(f"{self.n_dup} duplicate timestamps dropped")
         if self.n_invalid:
             warnings.append(f"{self.n_invalid} rows without a usable position fix marked invalid")
+        if self.n_implausible:
+            warnings.append(f"{self.n_implausible} implausible rows dropped (faster than max_speed "
+                            f"{cfg.max_speed:g} m/s; first at {self.first_implausible})")
         o = self.origin if self.geodetic else None
         meta = FlightMeta(
             format=self.format, n_raw_rows=self.n_raw, n_invalid_rows=self.n_invalid, n_duplicate_rows=self.n_dup,

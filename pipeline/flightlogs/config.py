@@ -17,6 +17,10 @@ class CanonConfig:
     gap_s: float = param(1.0, gt=0, doc="raw gaps longer than this stay gaps (samples valid=false) [s]")
     smooth_s: float = param(0.5, gt=0, doc="window of the smoothed-difference velocity (Savitzky-Golay) [s]")
     max_backwards_fraction: float = param(0.01, ge=0, le=1, doc="more backwards timestamps than this is an error")
+    max_gap_s: float = param(86400.0, gt=0, doc="a timestamp this far after the previous one is an error (a "
+                             "corrupted stamp would otherwise make an absurdly long grid) [s]")
+    max_speed: float = param(150.0, gt=0, doc="a row whose position jumps faster than this from the last kept row, "
+                             "or whose logged velocity exceeds it, is dropped as implausible [m/s]")
     mcap_topic: str | None = param(None, doc="ROS 2 topic to read (null = auto, odometry preferred)")
 
     def __post_init__(self):

@@ -145,8 +145,9 @@ def heading_to_yaw(heading_deg: np.ndarray) -> np.ndarray:
 
 
 def quat_yaw(w, x, y, z) -> np.ndarray:
-    """Yaw (rotation about z) of a quaternion, radians."""
-    return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    """Yaw (rotation about z) of a quaternion, radians (a corrupted, huge quaternion overflows quietly)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 _WGS84 = pymap3d.Ellipsoid.from_name("wgs84")

@@ -344,7 +344,7 @@ def euroc_blocks(path: str | Path, block_rows: int | None = BLOCK_ROWS) -> Block
 def _tum_line_numbers(path: Path) -> np.ndarray:
     """File line number of every data row (only computed to name a bad row)."""
     with open(path, "rb") as fh:
-        lines = fh.read().split(b"\n")
+        lines = fh.read().removeprefix(b"\xef\xbb\xbf").split(b"\n")
     keep = [i + 1 for i, ln in enumerate(lines) if ln.strip() and not ln.lstrip().startswith(b"#")]
     return np.asarray(keep)
 
@@ -357,7 +357,7 @@ def tum_blocks(path: str | Path, block_rows: int | None = BLOCK_ROWS) -> Blocks:
         if not fh.read(1 << 16).strip():
             raise FlightLogError(f"{path}: empty file (expected TUM rows 'timestamp tx ty tz qx qy qz qw')")
     try:
-        a = np.loadtxt(path, comments="#", dtype=np.float64, ndmin=2)
+        a = np.loadtxt(path, comments="#", dtype=np.float64, ndmin=2, encoding="utf-8-sig")  # a BOM is no data
     except ValueError as e:
         msg = str(e)
         m = re.search(r"row (\d+)", msg)

@@ -61,7 +61,8 @@ def test_geodetic_conversion_is_not_flat_earth(tmp_path):
     df = df.with_columns(pl.Series("latitude", lat), pl.Series("longitude", lon),
                          pl.Series("height_above_takeoff(meters)", alt_const - W.ORIGIN[2]))
     df.write_csv(tmp_path / "far.csv")
-    fl = read_log(tmp_path / "far.csv", origin=W.ORIGIN, config=CanonConfig(rate_hz=1.0, gap_s=5.0))
+    fl = read_log(tmp_path / "far.csv", origin=W.ORIGIN,     # 2 km/s: faster than any UAV, so max_speed raised
+                  config=CanonConfig(rate_hz=1.0, gap_s=5.0, max_speed=5000.0))
     s = fl.samples
     assert s["x"][-1] == pytest.approx(20000, abs=50)
     assert s["z"][-1] == pytest.approx(-20000 ** 2 / (2 * 6.371e6), rel=0.02)
