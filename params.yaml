@@ -120,6 +120,7 @@ pilot_sim:               # synthetic human-piloted indoor flights (AirData CSV +
 ingest:                  # flight logs -> flights, samples, visits (stage `ingest`)
   strict: false          # true: the stage fails on the first rejected file (default: list it, go on)
   include_pilot_sim: true  # also ingest the synthetic pilot_sim experiments
+  cache_dir: .cache/ingest # per-file cache: unchanged logs are not read again (null = off; see docs/design.md)
   canon:                 # how a raw log becomes canonical `samples` (pipeline.flightlogs.CanonConfig)
     rate_hz: 10.0        # fixed resampling rate of `samples` [Hz]
     gap_s: 1.0           # raw gaps longer than this stay gaps (valid = false) [s]

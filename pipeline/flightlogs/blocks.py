@@ -43,7 +43,8 @@ def _batches(path: Path, names: list[str], dtypes: dict, block_rows: int | None)
         except pl.exceptions.ComputeError as e:
             if as_text:
                 raise FlightLogError(f"{path}: cannot parse as CSV ({str(e).splitlines()[0]})") from None
-        except (pl.exceptions.NoDataError, UnicodeDecodeError) as e:
+        except (pl.exceptions.NoDataError, pl.exceptions.SchemaError, UnicodeDecodeError) as e:
+            # SchemaError: the first row read has more fields than the header names
             raise FlightLogError(f"{path}: cannot parse as CSV ({str(e).splitlines()[0]})") from None
 
 

@@ -47,6 +47,8 @@ class IngestConfig:
 
     strict: bool = param(False, doc="fail the stage on the first rejected file (default: list it and go on)")
     include_pilot_sim: bool = param(True, doc="also ingest the synthetic pilot_sim experiments")
+    cache_dir: str | None = param(None, doc="per-file cache of canonicalised flights (null = none): a log whose "
+                                  "content, origin and canon parameters are unchanged is not read again")
     canon: CanonConfig = param(CanonConfig(), doc="how a raw log becomes canonical samples")
     visits: VisitConfig = param(VisitConfig(), doc="target visits and dwell detection")
 

@@ -113,6 +113,9 @@ def wrap_pi(a: np.ndarray) -> np.ndarray:
         np.subtract(a, np.pi, out=a)
     elif n_out:
         a[out] = (a[out] + np.pi) % (2 * np.pi) - np.pi
+    if n_out:
+        # a hair below -pi: (a + pi) % 2pi rounds to exactly 2pi, and the result to pi -- it is -pi
+        a[a >= np.pi] = -np.pi
     return a
 
 

@@ -16,7 +16,8 @@ import pyarrow as pa
 from pipeline.errors import FlightLogError, ManifestError
 from pipeline.flightlogs.config import IngestConfig
 from pipeline.flightlogs.manifest import Experiment, discover_experiments, to_local
-from pipeline.flightlogs.writer import SamplesWriter, write_flight
+from pipeline.flightlogs.ingest_cache import IngestCache
+from pipeline.flightlogs.writer import SamplesWriter, write_blocks, write_flight
 from pipeline.flightlogs.visits import (
     VISIT_COLUMNS,
     VisitInput,
@@ -78,6 +79,8 @@ class IngestResult:
     tables: dict[str, pl.DataFrame]
     report: list[FileReport] = field(default_factory=list)
     n_samples: int | None = None   # samples rows (also when they went to a writer and tables["samples"] is empty)
+    n_cached: int = 0              # flights taken from the ingest cache (run_ingest with ingest.cache_dir)
+    n_read: int = 0                # flights (and rejected files) read from their log
 
     @property
     def n_rejected(self) -> int:
@@ -100,8 +103,37 @@ def _reject_manifest(eid: str, man: Path, err: Exception, base, strict: bool) ->
                       reason=str(err))
 
 
+def _read_flight(fe, fid: str, sink, samples: VisitInput, config: IngestConfig, origin, cache, digest):
+    """One flight into ``sink`` and ``samples``: from the cache when it holds the file's entry (``digest``, the
+    future of the file's sha256, confirms it), else read with :func:`write_flight` (and kept in the cache)."""
+    kw = dict(config=config.canon, origin=origin, mcap_topic=fe.topic)
+    if cache is None:
+        return write_flight(sink, fe.path, fid, fe.format, observer=samples, **kw)
+    sha = cache.expected_sha(fe.path)
+    if sha is not None:
+        key = cache.key(sha, fe.format, fe.topic, origin)
+        entry = cache.get(key)
+        if entry is not None and digest.result() == sha:
+            cache.remember(fe.path, sha)
+            meta, blocks = cache.replay(key, entry, fe.path)     # a cached rejection raises its error
+            write_blocks(sink, blocks, fid, samples)
+            return meta
+    rec = cache.recorder(samples)
+    try:
+        meta = write_flight(sink, fe.path, fid, fe.format, observer=rec, **kw)
+    except FlightLogError as e:
+        sha = digest.result()
+        cache.remember(fe.path, sha)
+        cache.put_error(cache.key(sha, fe.format, fe.topic, origin), e, fe.path)
+        raise
+    sha = digest.result()
+    cache.remember(fe.path, sha)
+    cache.put_ok(cache.key(sha, fe.format, fe.topic, origin), meta, rec, fe.path)
+    return meta
+
+
 def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: dict[str, list],
-                report: list[FileReport], sink):
+                report: list[FileReport], sink, hasher: ThreadPoolExecutor, cache=None):
     """Ingest one experiment. Each flight is read block by block straight into ``sink`` (:func:`write_flight`:
     rolled back if the flight is rejected); once accepted its visit rows are computed (dwells at once; radius
     visits as soon as the targets' local positions are final), so memory holds one flight's visit input
@@ -110,9 +142,7 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
     origin = exp.origin  # else the first accepted geodetic flight's first fix (never changes once set)
     vc = config.visits
     where = str(exp.manifest or exp.folder)
-    hasher = ThreadPoolExecutor(max_workers=1)  # hashlib releases the GIL: a file hashes while it is parsed
     digests = {fe: hasher.submit(sha256_file, fe.path) for fe in exp.flights}
-    hasher.shutdown(wait=False)
     targets = {"pos": None, "error": None}   # manifest targets in the local frame, computed once
     pending = []                             # (flight_id, uav_id, samples) of flights waiting for the targets
     dwells = []
@@ -145,8 +175,7 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
                "synthetic": exp.synthetic}
         samples = VisitInput(vc.v_dwell)   # what visits read of the flight, filled block by block
         try:
-            m = write_flight(sink, fe.path, fid, fe.format, observer=samples, config=config.canon, origin=origin,
-                             mcap_topic=fe.topic)
+            m = _read_flight(fe, fid, sink, samples, config, origin, cache, digests[fe])
         except FlightLogError as e:
             if config.strict:
                 raise
@@ -219,7 +248,8 @@ class _Blocks:
 
 
 def ingest_experiments(experiments: list, config: IngestConfig, base: Path | None = None,
-                       progress: bool = False, samples: SamplesWriter | None = None) -> IngestResult:
+                       progress: bool = False, samples: SamplesWriter | None = None,
+                       cache: IngestCache | None = None) -> IngestResult:
     """Ingest experiments (from :func:`discover_experiments`); ``base`` makes report/file paths relative.
     With an open ``samples`` writer each flight's samples are written as it is read and ``tables["samples"]`` of
     the result is empty (memory holds a block of a flight and its visit input, not the samples); without one they
@@ -228,12 +258,15 @@ def ingest_experiments(experiments: list, config: IngestConfig, base: Path | Non
 
     out: dict[str, list] = {k: [] for k in ("flights", "samples", "visits", "exp_targets", "pilot_plans")}
     report: list[FileReport] = []
-    for exp in tqdm(experiments, desc="ingest", unit="experiment", disable=not progress):
-        if isinstance(exp, tuple):  # a manifest that failed to load
-            eid, man, err = exp
-            report.append(_reject_manifest(eid, man, err, base, config.strict))
-            continue
-        _experiment(exp, config, base, out, report, _Blocks(out["samples"]) if samples is None else samples)
+    # one thread hashes the files (hashlib releases the GIL): a file hashes while it is parsed
+    with ThreadPoolExecutor(max_workers=1) as hasher:
+        for exp in tqdm(experiments, desc="ingest", unit="experiment", disable=not progress):
+            if isinstance(exp, tuple):  # a manifest that failed to load
+                eid, man, err = exp
+                report.append(_reject_manifest(eid, man, err, base, config.strict))
+                continue
+            _experiment(exp, config, base, out, report, _Blocks(out["samples"]) if samples is None else samples,
+                        hasher, cache)
     tables = empty_tables()
     if out["flights"]:
         tables["flights"] = pl.DataFrame(out["flights"], schema=FLIGHT_SCHEMA)
@@ -258,8 +291,9 @@ def run_ingest(sources: list[tuple[str | Path, str]], out: dict[str, str | Path]
     experiments = []
     for folder, prefix in sources:
         experiments += discover_experiments(folder, prefix=prefix)
+    cache = IngestCache(config.cache_dir, config.canon) if config.cache_dir else None
     with SamplesWriter(out["samples"]) as w:  # atomic: nothing is left behind if ingest raises (strict)
-        res = ingest_experiments(experiments, config, base=base, progress=progress, samples=w)
+        res = ingest_experiments(experiments, config, base=base, progress=progress, samples=w, cache=cache)
     res.n_samples = w.n_rows
     for name in ("flights", "visits", "exp_targets", "pilot_plans"):
         write_table(res.tables[name], out[name], name)
@@ -267,4 +301,7 @@ def run_ingest(sources: list[tuple[str | Path, str]], out: dict[str, str | Path]
     write_json({"n_files": len(res.report), "n_ok": len(ok), "n_rejected": res.n_rejected,
                 "n_experiments": res.tables["flights"]["experiment_id"].n_unique(),
                 "files": [r.as_dict() for r in res.report]}, report_path)
+    if cache is not None:
+        cache.save()   # after the outputs: a crash before leaves the previous cache, still valid
+        res.n_cached, res.n_read = cache.hits, cache.misses
     return res

@@ -16,7 +16,7 @@ from pipeline.flightlogs.core import FlightMeta
 from pipeline.io import atomic_path
 from pipeline.schemas import schema, validate
 
-__all__ = ["SamplesWriter", "write_flight", "ROW_GROUP"]
+__all__ = ["SamplesWriter", "write_flight", "write_blocks", "ROW_GROUP"]
 
 ROW_GROUP = 1 << 20
 
@@ -165,12 +165,9 @@ def write_flight(sink, path: str | Path, flight_id: str, format: str | None = No
     from pipeline.flightlogs.readers import read_log_into
 
     mark = sink.mark()
-    fid = pa.scalar(flight_id, pa.string())
 
     def emit(tab: pa.Table) -> None:
-        sink.write(tab.add_column(0, "flight_id", pa.repeat(fid, tab.num_rows)))
-        if observer is not None:
-            observer.add(tab)
+        write_blocks(sink, [tab], flight_id, observer)
 
     def restart() -> None:
         sink.rollback(mark)
@@ -182,3 +179,13 @@ def write_flight(sink, path: str | Path, flight_id: str, format: str | None = No
     except BaseException:
         restart()
         raise
+
+
+def write_blocks(sink, blocks, flight_id: str, observer=None) -> None:
+    """A flight's grid blocks (``samples`` columns without ``flight_id``) into ``sink`` with their ``flight_id``
+    column, and to ``observer.add`` as they are (what ``write_flight`` does with every block it reads)."""
+    fid = pa.scalar(flight_id, pa.string())
+    for tab in blocks:
+        sink.write(tab.add_column(0, "flight_id", pa.repeat(fid, tab.num_rows)))
+        if observer is not None:
+            observer.add(tab)

@@ -217,3 +217,23 @@ def test_a_corrupted_timestamp_far_in_the_future_is_a_typed_error(tmp_path):
     df.with_columns(pl.Series("time(millisecond)", ms)).write_csv(f)
     with pytest.raises(FlightLogError, match=r"future\.csv: line \d+: timestamp jumps forward"):
         read_log(f)
+
+
+def test_wrap_pi_never_returns_pi():
+    from pipeline.flightlogs.core import wrap_pi
+
+    a = np.array([-np.pi - 1e-17, -np.pi - 4e-16, np.nextafter(-np.pi, -4), 3 * np.pi, np.pi, -np.pi, 0.5])
+    w = wrap_pi(a)
+    assert ((w >= -np.pi) & (w < np.pi)).all()
+    assert w[-1] == 0.5 and w[5] == -np.pi and w[4] == -np.pi
+
+
+def test_a_first_row_with_an_extra_field_is_a_typed_error(tmp_path):
+    f = W.write_airdata(tmp_path / "extra.csv", *W.circle(duration=5.0))
+    lines = f.read_bytes().splitlines(keepends=True)
+    cells = lines[1].split(b",")
+    cells[2] = b"1,5"                         # a decimal comma: one field more than the header
+    lines[1] = b",".join(cells)
+    f.write_bytes(b"".join(lines))
+    with pytest.raises(FlightLogError, match=r"extra\.csv: cannot parse as CSV"):
+        read_log(f)

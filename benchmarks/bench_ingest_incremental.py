@@ -1,0 +1,98 @@
+"""Benchmark: per-file incremental ingest. A folder of N small logs (default 1,000; one experiment, no manifest, as
+users drop them into data/raw/flights/<folder>/), ingested by ``run_ingest`` (the function ``dvc repro ingest``
+runs) from scratch, then again after adding one log, with the ingest cache (``ingest.cache_dir``).
+
+The logs are pieces of the real DJI Air 2S AirData export (../shared/data/real/dji_air2s_airdata.csv, all 46
+columns; ROWS rows each, cut at successive offsets and written with the export's own header), or, without the
+shared data, synthetic AirData fixtures (said so in the output).
+
+Prints the wall time of: the from-scratch ingest without a cache, the from-scratch ingest filling the cache
+(cold), the unchanged re-run (warm) and the re-run after adding one log, each in-process (imports excluded), and the
+ratio added / from-scratch. Target: adding one <= 2 % of from-scratch (issue 11). Also checks that the outputs
+after adding one equal a from-scratch ingest of the new folder byte for byte.
+
+    .venv/bin/python benchmarks/bench_ingest_incremental.py [--logs 1000] [--rows 600]
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+REAL = ROOT.parent / "shared" / "data" / "real" / "dji_air2s_airdata.csv"
+
+
+def make_logs(folder: Path, n: int, rows: int) -> str:
+    folder.mkdir(parents=True)
+    if REAL.is_file():
+        lines = REAL.read_bytes().splitlines(keepends=True)
+        head, body = lines[0], lines[1:]
+        for k in range(n + 1):
+            a = (k * 97) % max(1, len(body) - rows)
+            (folder / f"log{k:05d}.csv").write_bytes(head + b"".join(body[a:a + rows]))
+        how = f"pieces of {rows} rows of the real DJI Air 2S export ({REAL.name}, {len(head.split(b','))} columns)"
+    else:
+        from tests.flightlogs import writers as W
+
+        for k in range(n + 1):
+            W.write_airdata(folder / f"log{k:05d}.csv", *W.circle(duration=rows / 10.0, radius=5.0 + k % 7))
+        how = f"SYNTHETIC AirData fixtures of {rows} rows (../shared/data/real not available)"
+    return how
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--logs", type=int, default=1000)
+    ap.add_argument("--rows", type=int, default=600)
+    a = ap.parse_args(argv)
+
+    from pipeline.flightlogs.config import IngestConfig
+    from pipeline.flightlogs.ingest import TABLES, run_ingest
+
+    with tempfile.TemporaryDirectory(prefix="incr-") as tmp:
+        tmp = Path(tmp)
+        spare = tmp / "spare"
+        how = make_logs(spare, a.logs, a.rows)
+        flights = tmp / "flights" / "drop"
+        flights.mkdir(parents=True)
+        logs = sorted(spare.iterdir())
+        for p in logs[:-1]:
+            shutil.move(str(p), flights / p.name)
+        cache = tmp / "cache"
+
+        def run(tag, cache_dir):
+            out = tmp / tag
+            cfg = IngestConfig(cache_dir=None if cache_dir is None else str(cache_dir))
+            t = time.perf_counter()
+            res = run_ingest([(tmp / "flights", "")], {n: out / f"{n}.parquet" for n in TABLES}, out / "ingest.json",
+                             cfg, base=tmp)
+            dt = time.perf_counter() - t
+            return dt, res, {n: (out / f"{n}.parquet").read_bytes() for n in TABLES}
+
+        run("warmup", None)   # numba kernels compiled / loaded, page cache warm: all runs see the same machine
+        t_plain, res, _ = run("plain", None)
+        t_cold, _, _ = run("cold", cache)
+        t_warm, resw, _ = run("warm", cache)
+        shutil.move(str(logs[-1]), flights / logs[-1].name)
+        t_add, resa, got = run("added", cache)
+        _, _, ref = run("scratch_after", None)
+        same = all(got[n] == ref[n] for n in TABLES)
+    print(f"== bench_ingest_incremental: {a.logs} logs ({how}); {res.n_samples} samples")
+    print(f"   from scratch, no cache : {t_plain:7.2f} s")
+    print(f"   from scratch, cold     : {t_cold:7.2f} s  (fills the cache)")
+    print(f"   unchanged re-run       : {t_warm:7.2f} s  ({resw.n_cached} cached, {resw.n_read} read)")
+    print(f"   after adding one log   : {t_add:7.2f} s  ({resa.n_cached} cached, {resa.n_read} read)")
+    ratio = t_add / t_plain
+    print(f"   added / from scratch   : {100 * ratio:.2f} %  (target <= 2 %)  {'PASS' if ratio <= 0.02 else 'FAIL'}")
+    print(f"   outputs after adding one == a from-scratch ingest of the new folder: {same}")
+    return 0 if ratio <= 0.02 and same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
