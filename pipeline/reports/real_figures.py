@@ -1,6 +1,8 @@
 """Figures of the real-flight validation (paper Figs. 19-25): the velocity-letter transition matrix, belief
 correction on letter sequences, the trajectory with its corrections, local path prediction, unseen layouts
-and the success rates. Each function draws from tables and writes one PNG."""
+and the success rates. Each function draws from tables and writes one PNG. Flight and experiment ids come
+from file and folder names nobody here wrote: every text that shows one is drawn with ``parse_math=False``
+(a ``$`` in a name is a dollar sign, never mathtext that could fail to parse or render something else)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -66,7 +68,7 @@ def label_errors_figure(table: pl.DataFrame, flight_id: str, path: str | Path, f
         ax.set_ylabel("letter")
         ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     axes[1].set_xlabel("window")
-    axes[0].set_title(f"Belief correction on {flight_id}: first {len(f)} windows", fontsize=9)
+    axes[0].set_title(f"Belief correction on {flight_id}: first {len(f)} windows", fontsize=9, parse_math=False)
     return save_figure(fig, path, crop=True)
 
 
@@ -82,7 +84,7 @@ def labels_figure(table: pl.DataFrame, experiment_id: str, path: str | Path, k: 
         rows = np.vstack([f[c].to_numpy() for c in ("observed", "corrected", "forecast", "prior")]) + 1
         ax.imshow(rows, aspect="auto", cmap=cmap, vmin=0, vmax=k, interpolation="nearest")
         ax.set_yticks([0, 1, 2, 3], ["original", "corrected", "predicted", "prior"], fontsize=7)
-        ax.set_title(fid, fontsize=8)
+        ax.set_title(fid, fontsize=8, parse_math=False)
         ax.tick_params(labelsize=6)
     axes[-1].set_xlabel("window (white: no prediction yet)")
     return save_figure(fig, path)
@@ -114,7 +116,7 @@ def trajectory_figure(path_df: pl.DataFrame, table: pl.DataFrame, flight_id: str
     ax.set_zlabel("up [m]", fontsize=7)
     ax.tick_params(labelsize=6)
     ax.legend(fontsize=7, loc="upper left")
-    ax.set_title(f"{flight_id}: observed vs predicted", fontsize=9)
+    ax.set_title(f"{flight_id}: observed vs predicted", fontsize=9, parse_math=False)
     return save_figure(fig, path)
 
 
@@ -134,7 +136,8 @@ def path_figure(paths: dict[str, pl.DataFrame], scores: dict[str, dict], path: s
             ax.plot(g["x_cv"], g["y_cv"], color="tab:orange", lw=0.7, ls=":",
                     label="constant velocity" if i == 0 else None)
         s = scores[fid]
-        ax.set_title(f"{fid}\nRMSE {s['rmse']:.2f} m (cv {s['rmse_cv']:.2f}), DTW {s['dtw']:.2f} m", fontsize=7)
+        ax.set_title(f"{fid}\nRMSE {s['rmse']:.2f} m (cv {s['rmse_cv']:.2f}), DTW {s['dtw']:.2f} m", fontsize=7,
+                     parse_math=False)
         ax.set_aspect("equal")
         ax.tick_params(labelsize=6)
         ax.legend(fontsize=6)
@@ -159,7 +162,7 @@ def layout_figure(depot: np.ndarray, original: np.ndarray, moved: np.ndarray, ro
     ax.set_aspect("equal")
     ax.legend(fontsize=6)
     ax.tick_params(labelsize=6)
-    ax.set_title(title, fontsize=8)
+    ax.set_title(title, fontsize=8, parse_math=False)
     return save_figure(fig, path)
 
 
@@ -177,7 +180,7 @@ def success_figure(table: pl.DataFrame, path: str | Path) -> Path:
         ax.bar(x[ok], 100 * vals[ok], width, label=lev)
         for xi in x[~ok]:
             ax.text(xi, 2, "n/a", ha="center", fontsize=6, rotation=90)
-    ax.set_xticks(range(len(exps)), exps, fontsize=6, rotation=15)
+    ax.set_xticks(range(len(exps)), exps, fontsize=6, rotation=15, parse_math=False)
     ax.set_ylabel("success [%]")
     ax.set_ylim(0, 105)
     ax.legend(fontsize=7, ncol=4, loc="lower center", bbox_to_anchor=(0.5, 1.0))

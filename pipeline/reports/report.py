@@ -1,6 +1,12 @@
 """`reports/REPORT.md` and `reports/index.html`, written by code from the metrics (never by hand): what was
 run, the headline numbers, the table by N, every figure with a caption that puts the measured claim next
-to the paper's, and the claims that did not hold."""
+to the paper's, and the claims that did not hold.
+
+Untrusted strings (log file names, flight and experiment ids, manifest names) reach the reports only as table
+cells and ``Claim.measured``: the Markdown writers pass every cell through
+:func:`~pipeline.reports.markdown.md_escape` (a :class:`~pipeline.reports.markdown.Markdown` cell is code-written
+Markdown, kept as is), the HTML page ``html.escape``-s every string, attributes included. Titles, headers,
+notes, captions and claim texts are written by code."""
 
 from __future__ import annotations
 
@@ -14,6 +20,7 @@ from pathlib import Path
 
 from pipeline.io import write_text
 from pipeline.reports.common import PLANNER_LABELS
+from pipeline.reports.markdown import Markdown, md_escape
 
 __all__ = [
     "Figure",
@@ -56,15 +63,15 @@ class Figure:
 class Table:
     title: str
     header: list[str]
-    rows: list[list[str]]
-    note: str = ""  # one line under the title (the source file, caveats)
+    rows: list[list[str]]  # plain text (may come from data): escaped for Markdown and HTML
+    note: str = ""  # one line under the title (the source file, caveats); written by code
 
 
 @dataclass(frozen=True)
 class Claim:
-    text: str  # the claim, with its test
-    paper: str  # what the paper says
-    measured: str  # what was measured
+    text: str  # the claim, with its test (written by code: Markdown)
+    paper: str  # what the paper says (written by code: Markdown)
+    measured: str  # what was measured (plain text: escaped for Markdown)
     held: bool | None  # None: not measurable here
 
 
@@ -231,8 +238,10 @@ def claims(head: dict, summary: dict, latency: dict) -> list[Claim]:
 
 
 def _table(header: list[str], rows: list[list[str]]) -> str:
+    """A Markdown table: ``header`` is written by code; every cell goes through :func:`md_escape` (one cell on
+    one line whatever it contains; a :class:`Markdown` cell is kept as is)."""
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    lines += ["| " + " | ".join(md_escape(c) for c in r) + " |" for r in rows]
     return "\n".join(lines)
 
 
@@ -259,13 +268,14 @@ def write_report(path: str | Path, info: dict, tables: list[Table], figures: lis
         "",
         _table(
             ["claim", "paper", "measured", "held"],
-            [[c.text, c.paper, c.measured, {True: "yes", False: "**no**", None: "n/a"}[c.held]] for c in checks],
+            [[Markdown(c.text), Markdown(c.paper), c.measured,
+              Markdown({True: "yes", False: "**no**", None: "n/a"}[c.held])] for c in checks],
         ),
         "",
         "## Claims that did not hold",
         "",
     ]
-    md += [f"- {c.text}: {c.measured}." for c in failed] or ["- none"]
+    md += [f"- {c.text}: {md_escape(c.measured)}." for c in failed] or ["- none"]
     md += ["", "## Figures", ""]
     for f in figures:
         md += [f"### {f.title}", "", f"![{f.title}]({f.file})", "", f.caption, ""]
@@ -284,7 +294,8 @@ def write_latency_page(path: str | Path, info: dict, latency: dict) -> Path:
         planners = [k for k in by_n["by_n"][0] if k != "N" and not k.endswith(("_lo", "_hi", "_n"))] \
             if by_n["by_n"] else []
         md += [f"## {by_n['label']} by N", "",
-               _table(["N"] + planners, [[str(r["N"])] + [fmt(r.get(p), 2) for p in planners] for r in by_n["by_n"]]),
+               _table(["N"] + [md_escape(p) for p in planners],
+                      [[str(r["N"])] + [fmt(r.get(p), 2) for p in planners] for r in by_n["by_n"]]),
                ""]
     return write_text("\n".join(md), path)
 
