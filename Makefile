@@ -35,7 +35,8 @@ smoke: $(STAMP)
 ## side-by-side benchmarks against anchors (prints ratios); builds the default pipeline first
 bench: $(STAMP)
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/dvc repro   # the benchmarks read the demonstrations, features and world model
-	for b in benchmarks/bench_*.py; do echo "== $$b"; PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python $$b || exit 1; done
+	rc=0; for b in benchmarks/bench_*.py; do echo "== $$b"; PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python $$b || rc=1; done; \
+	  exit $$rc   # every benchmark runs; the exit status says whether one missed its target
 
 clean-smoke:
 	rm -rf $(SMOKEDIR)
