@@ -120,6 +120,63 @@ def test_rerunning_the_timed_stages_leaves_dvc_lock_unchanged(reproduced):
     assert "changed" not in status.stdout, status.stdout
 
 
+def _sigkill_mid_stage(repo: Path, stage: str, temps: str, fallback_s: float) -> str:
+    """`dvc repro --force --single-item stage`, SIGKILLed (its whole process group) as soon as a temporary output
+    matching ``temps`` appears -- mid-write -- or ``fallback_s`` after the stage started; returns how it was
+    killed. Fails if the stage had already finished."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import threading
+
+    env = dict(os.environ, PATH=str(Path(sys.executable).parent) + os.pathsep + os.environ.get("PATH", ""))
+    proc = subprocess.Popen([str(Path(sys.executable).parent / "dvc"), "repro", "--force", "--single-item", stage],
+                            cwd=repo, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    started = threading.Event()
+
+    def read():
+        for line in proc.stdout:
+            if f"Running stage '{stage}'" in line:
+                started.set()
+    threading.Thread(target=read, daemon=True).start()
+    assert started.wait(120), f"{stage} did not start"
+    t0 = time.monotonic()
+    how = f"{fallback_s:g} s after the start"
+    while time.monotonic() - t0 < fallback_s:
+        if list(repo.glob(temps)):
+            how = "while writing its outputs"
+            break
+        time.sleep(0.002)
+    alive = proc.poll() is None
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(30)
+    assert alive, f"{stage} finished before it could be killed"
+    return how
+
+
+def test_sigkill_in_the_middle_of_expert_and_ingest_then_repro_completes(reproduced):
+    """Crash safety end to end: `dvc repro` SIGKILLed in the middle of `expert` and of `ingest` (mid-write when the
+    temporary outputs can be caught); the next `dvc repro` completes, every output is valid and byte-identical to
+    the uninterrupted run's and dvc.lock is unchanged. (A SIGKILL leaves the killed write's temporary file next to
+    its output: it is never read, and is listed.)"""
+    repo, _, _ = reproduced
+    outs = _outs(repo)
+    before = _files(outs)
+    lock = (repo / "dvc.lock").read_bytes()
+    how = {stage: _sigkill_mid_stage(repo, stage, temps, fallback)
+           for stage, temps, fallback in (("expert", "data/demos/.*.parquet", 4.0),
+                                          ("ingest", "data/flights/.samples.parquet.*", 8.0))}
+    print(f"killed: {how}")
+    dvc(repo, "repro", timeout=900)
+    assert _files(outs) == before
+    assert (repo / "dvc.lock").read_bytes() == lock
+    assert "changed" not in dvc(repo, "status").stdout
+    left = [f.name for p in outs if p.parent.is_dir() for f in p.parent.glob(f".{p.name}.*")]
+    print(f"temporary files a SIGKILL left next to outputs (never read): {left}")
+
+
 def test_report_page_opens_in_a_headless_browser(reproduced, tmp_path):
     import shutil
     import subprocess
