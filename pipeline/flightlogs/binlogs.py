@@ -147,6 +147,11 @@ def read_ulog(path: str | Path) -> RawLog:
     data = {d.name: d.data for d in ulog.data_list if d.multi_id == 0}
     warnings = ["pyulog reported file corruption; data after the corrupted part may be missing"] \
         if ulog.file_corruption else []
+    with np.errstate(invalid="ignore", over="ignore"):   # corrupted records: NaN/huge values are masked below
+        return _ulog_raw(path, data, warnings)
+
+
+def _ulog_raw(path: Path, data: dict, warnings: list[str]) -> RawLog:
     local = _ulog_local(path, data["vehicle_local_position"], warnings) if "vehicle_local_position" in data else None
     if local is not None and local.valid.any():
         return local

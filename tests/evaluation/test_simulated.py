@@ -78,6 +78,15 @@ def test_results_do_not_depend_on_the_number_of_workers(evaluated):
     assert out2["logs"].equals(out["logs"])
 
 
+def test_results_do_not_depend_on_the_dask_backend(evaluated):
+    """issue 11 §2: the Dask backend (a LocalCluster) gives the serial run's tables exactly."""
+    pytest.importorskip("distributed")
+    out, pset, cfg, missions = evaluated
+    out2 = evaluate(missions, pset, dataclasses.replace(cfg, n_jobs=2, backend="dask", chunk_size=3), progress=False)
+    assert out2["plans"].equals(out["plans"]) and out2["flights"].equals(out["flights"])
+    assert out2["logs"].equals(out["logs"])
+
+
 def test_summaries(evaluated):
     out, _, cfg, _ = evaluated
     head = headline(out["plans"], out["flights"])

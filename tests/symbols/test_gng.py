@@ -438,3 +438,21 @@ def test_largest_first_is_the_stable_descending_order_of_the_positive_values(k):
     ref = np.argsort(-v, kind="stable")
     ref = ref[v[ref] > 0][:k]
     np.testing.assert_array_equal(_largest_first(v, k), ref)
+
+
+def test_models_do_not_depend_on_the_number_of_numba_threads():
+    """issue 11 §2: the prange kernels (assignments, per-row distances) give the same model on 1 and 2 threads."""
+    import numba
+
+    rng = np.random.default_rng(4)
+    X = np.concatenate([rng.normal(c, 0.3, (4000, 3)) for c in (-2.0, 0.0, 2.5)])
+    n0 = numba.get_num_threads()
+    fits = []
+    try:
+        for k in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS)}):
+            numba.set_num_threads(k)
+            g = GrowingNeuralGas(max_nodes=20, random_state=3).fit(X)
+            fits.append((g.cluster_centers_.tobytes(), g.edges_.tobytes(), g.labels_.tobytes(), g.node_cov_.tobytes()))
+    finally:
+        numba.set_num_threads(n0)
+    assert len(set(fits)) == 1
