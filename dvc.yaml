@@ -2,14 +2,16 @@ stages:
   scenarios:
     cmd: python -m pipeline.stages.scenarios
     deps:
-    - pipeline/scenarios.py
-    - pipeline/stages/scenarios.py
-    - pipeline/schemas.py
-    - pipeline/io.py
+    - pipeline/__init__.py
     - pipeline/config.py
-    - pipeline/params.py
     - pipeline/errors.py
+    - pipeline/io.py
+    - pipeline/params.py
+    - pipeline/scenarios.py
+    - pipeline/schemas.py
+    - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/scenarios.py
     params:
     - scenarios
     outs:
@@ -22,19 +24,22 @@ stages:
     - data/scenarios/missions.parquet
     - data/scenarios/targets.parquet
     - data/scenarios/obstacles.parquet
-    - pipeline/scenarios.py
-    - pipeline/expert
-    - pipeline/control/field.py
-    - pipeline/parallel.py
-    - pipeline/reports/expert.py
-    - pipeline/reports/common.py
-    - pipeline/stages/expert.py
-    - pipeline/schemas.py
-    - pipeline/io.py
+    - pipeline/__init__.py
     - pipeline/config.py
-    - pipeline/params.py
+    - pipeline/control/__init__.py
+    - pipeline/control/field.py
     - pipeline/errors.py
+    - pipeline/expert
+    - pipeline/io.py
+    - pipeline/parallel.py
+    - pipeline/params.py
+    - pipeline/reports/common.py
+    - pipeline/reports/expert.py
+    - pipeline/scenarios.py
+    - pipeline/schemas.py
+    - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/expert.py
     params:
     - expert
     outs:
@@ -45,15 +50,26 @@ stages:
   pilot_sim:
     cmd: python -m pipeline.stages.pilot_sim
     deps:
-    - pipeline/flightlogs/pilot_sim.py
-    - pipeline/flightlogs/config.py
-    - pipeline/stages/pilot_sim.py
-    - pipeline/schemas.py
-    - pipeline/io.py
+    - pipeline/__init__.py
     - pipeline/config.py
-    - pipeline/params.py
     - pipeline/errors.py
+    - pipeline/flightlogs/__init__.py
+    - pipeline/flightlogs/_resample.py
+    - pipeline/flightlogs/binlogs.py
+    - pipeline/flightlogs/blocks.py
+    - pipeline/flightlogs/canon.py
+    - pipeline/flightlogs/config.py
+    - pipeline/flightlogs/core.py
+    - pipeline/flightlogs/csvlogs.py
+    - pipeline/flightlogs/detect.py
+    - pipeline/flightlogs/pilot_sim.py
+    - pipeline/flightlogs/readers.py
+    - pipeline/io.py
+    - pipeline/params.py
+    - pipeline/schemas.py
+    - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/pilot_sim.py
     params:
     - pilot_sim
     outs:
@@ -63,27 +79,30 @@ stages:
     deps:
     - data/raw/flights
     - data/interim/pilot_sim
+    - pipeline/__init__.py
+    - pipeline/config.py
+    - pipeline/errors.py
     - pipeline/flightlogs/__init__.py
+    - pipeline/flightlogs/_resample.py
     - pipeline/flightlogs/binlogs.py
+    - pipeline/flightlogs/blocks.py
+    - pipeline/flightlogs/canon.py
     - pipeline/flightlogs/config.py
     - pipeline/flightlogs/core.py
     - pipeline/flightlogs/csvlogs.py
     - pipeline/flightlogs/detect.py
     - pipeline/flightlogs/ingest.py
+    - pipeline/flightlogs/ingest_cache.py
     - pipeline/flightlogs/manifest.py
     - pipeline/flightlogs/readers.py
     - pipeline/flightlogs/visits.py
-    - pipeline/stages/ingest.py
-    - pipeline/flightlogs/_resample.py
-    - pipeline/flightlogs/blocks.py
-    - pipeline/flightlogs/canon.py
     - pipeline/flightlogs/writer.py
-    - pipeline/schemas.py
     - pipeline/io.py
-    - pipeline/config.py
     - pipeline/params.py
-    - pipeline/errors.py
+    - pipeline/schemas.py
+    - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/ingest.py
     params:
     - ingest
     outs:
@@ -100,16 +119,27 @@ stages:
     - data/demos/trajectories.parquet
     - data/scenarios/missions.parquet
     - data/scenarios/obstacles.parquet
-    - pipeline/symbols/features.py
-    - pipeline/stages/features.py
-    - pipeline/scenarios.py
-    - pipeline/expert/config.py
-    - pipeline/schemas.py
-    - pipeline/io.py
+    - pipeline/__init__.py
     - pipeline/config.py
-    - pipeline/params.py
+    - pipeline/control/__init__.py
+    - pipeline/control/field.py
     - pipeline/errors.py
+    - pipeline/expert/__init__.py
+    - pipeline/expert/config.py
+    - pipeline/expert/ga.py
+    - pipeline/expert/localsearch.py
+    - pipeline/expert/objective.py
+    - pipeline/expert/planner.py
+    - pipeline/expert/rf.py
+    - pipeline/io.py
+    - pipeline/params.py
+    - pipeline/scenarios.py
+    - pipeline/schemas.py
+    - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/features.py
+    - pipeline/symbols/__init__.py
+    - pipeline/symbols/features.py
     params:
     - features.window_s
     - features.d_clip_obs
@@ -128,15 +158,29 @@ stages:
     cmd: python -m pipeline.stages.gng sim
     deps:
     - data/features/sim.parquet
-    - pipeline/symbols/gng.py
-    - pipeline/symbols/_gng_kernels.py
-    - pipeline/stages/gng.py
-    - pipeline/schemas.py
-    - pipeline/io.py
+    - pipeline/__init__.py
     - pipeline/config.py
-    - pipeline/params.py
+    - pipeline/control/__init__.py
+    - pipeline/control/field.py
     - pipeline/errors.py
+    - pipeline/expert/__init__.py
+    - pipeline/expert/config.py
+    - pipeline/expert/ga.py
+    - pipeline/expert/localsearch.py
+    - pipeline/expert/objective.py
+    - pipeline/expert/planner.py
+    - pipeline/expert/rf.py
+    - pipeline/io.py
+    - pipeline/params.py
+    - pipeline/scenarios.py
+    - pipeline/schemas.py
+    - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/gng.py
+    - pipeline/symbols/__init__.py
+    - pipeline/symbols/_gng_kernels.py
+    - pipeline/symbols/features.py
+    - pipeline/symbols/gng.py
     params:
     - gng.max_nodes
     - gng.lam
@@ -161,14 +205,27 @@ stages:
     deps:
     - data/flights/samples.parquet
     - data/flights/flights.parquet
-    - pipeline/symbols/features.py
-    - pipeline/stages/features.py
-    - pipeline/schemas.py
-    - pipeline/io.py
+    - pipeline/__init__.py
     - pipeline/config.py
-    - pipeline/params.py
+    - pipeline/control/__init__.py
+    - pipeline/control/field.py
     - pipeline/errors.py
+    - pipeline/expert/__init__.py
+    - pipeline/expert/config.py
+    - pipeline/expert/ga.py
+    - pipeline/expert/localsearch.py
+    - pipeline/expert/objective.py
+    - pipeline/expert/planner.py
+    - pipeline/expert/rf.py
+    - pipeline/io.py
+    - pipeline/params.py
+    - pipeline/scenarios.py
+    - pipeline/schemas.py
+    - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/features.py
+    - pipeline/symbols/__init__.py
+    - pipeline/symbols/features.py
     params:
     - features.real_window_s
     - features.real_v_eps
@@ -178,15 +235,29 @@ stages:
     cmd: python -m pipeline.stages.gng real
     deps:
     - data/features/real.parquet
-    - pipeline/symbols/gng.py
-    - pipeline/symbols/_gng_kernels.py
-    - pipeline/stages/gng.py
-    - pipeline/schemas.py
-    - pipeline/io.py
+    - pipeline/__init__.py
     - pipeline/config.py
-    - pipeline/params.py
+    - pipeline/control/__init__.py
+    - pipeline/control/field.py
     - pipeline/errors.py
+    - pipeline/expert/__init__.py
+    - pipeline/expert/config.py
+    - pipeline/expert/ga.py
+    - pipeline/expert/localsearch.py
+    - pipeline/expert/objective.py
+    - pipeline/expert/planner.py
+    - pipeline/expert/rf.py
+    - pipeline/io.py
+    - pipeline/params.py
+    - pipeline/scenarios.py
+    - pipeline/schemas.py
+    - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/gng.py
+    - pipeline/symbols/__init__.py
+    - pipeline/symbols/_gng_kernels.py
+    - pipeline/symbols/features.py
+    - pipeline/symbols/gng.py
     params:
     - gng.max_nodes_real
     - gng.lam
@@ -213,21 +284,33 @@ stages:
     - data/scenarios/targets.parquet
     - data/demos/plans.parquet
     - data/symbols/segments_sim.parquet
-    - pipeline/scenarios.py
-    - pipeline/symbols/spatial.py
-    - pipeline/symbols/mission.py
-    - pipeline/symbols/route.py
-    - pipeline/symbols/motion.py
-    - pipeline/symbols/features.py
-    - pipeline/worldmodel
-    - pipeline/reports/figures.py
-    - pipeline/stages/worldmodel.py
-    - pipeline/schemas.py
-    - pipeline/io.py
+    - pipeline/__init__.py
     - pipeline/config.py
-    - pipeline/params.py
+    - pipeline/control/__init__.py
+    - pipeline/control/field.py
     - pipeline/errors.py
+    - pipeline/expert/__init__.py
+    - pipeline/expert/config.py
+    - pipeline/expert/ga.py
+    - pipeline/expert/localsearch.py
+    - pipeline/expert/objective.py
+    - pipeline/expert/planner.py
+    - pipeline/expert/rf.py
+    - pipeline/io.py
+    - pipeline/params.py
+    - pipeline/reports/figures.py
+    - pipeline/scenarios.py
+    - pipeline/schemas.py
+    - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/worldmodel.py
+    - pipeline/symbols/__init__.py
+    - pipeline/symbols/features.py
+    - pipeline/symbols/mission.py
+    - pipeline/symbols/motion.py
+    - pipeline/symbols/route.py
+    - pipeline/symbols/spatial.py
+    - pipeline/worldmodel
     params:
     - worldmodel
     outs:
@@ -248,15 +331,51 @@ stages:
     - data/demos/trajectories.parquet
     - data/symbols/segments_sim.parquet
     - models/worldmodel
-    - pipeline/baselines/qlearning.py
+    - pipeline/__init__.py
+    - pipeline/baselines/__init__.py
     - pipeline/baselines/common.py
-    - pipeline/stages/qlearning.py
-    - pipeline/schemas.py
-    - pipeline/io.py
+    - pipeline/baselines/qlearning.py
     - pipeline/config.py
-    - pipeline/params.py
+    - pipeline/control/__init__.py
+    - pipeline/control/context.py
+    - pipeline/control/field.py
+    - pipeline/control/filters.py
     - pipeline/errors.py
+    - pipeline/expert/__init__.py
+    - pipeline/expert/config.py
+    - pipeline/expert/ga.py
+    - pipeline/expert/localsearch.py
+    - pipeline/expert/objective.py
+    - pipeline/expert/planner.py
+    - pipeline/expert/rf.py
+    - pipeline/inference/__init__.py
+    - pipeline/inference/belief.py
+    - pipeline/inference/config.py
+    - pipeline/inference/lexicon.py
+    - pipeline/inference/mission.py
+    - pipeline/inference/motion.py
+    - pipeline/inference/planner.py
+    - pipeline/inference/route.py
+    - pipeline/inference/scene.py
+    - pipeline/inference/tours.py
+    - pipeline/io.py
+    - pipeline/params.py
+    - pipeline/scenarios.py
+    - pipeline/schemas.py
+    - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/qlearning.py
+    - pipeline/symbols/__init__.py
+    - pipeline/symbols/features.py
+    - pipeline/symbols/mission.py
+    - pipeline/symbols/motion.py
+    - pipeline/symbols/route.py
+    - pipeline/symbols/spatial.py
+    - pipeline/worldmodel/__init__.py
+    - pipeline/worldmodel/config.py
+    - pipeline/worldmodel/demos.py
+    - pipeline/worldmodel/metrics.py
+    - pipeline/worldmodel/model.py
     params:
     - qlearning
     - expert
@@ -273,23 +392,36 @@ stages:
     - data/demos/plans.parquet
     - models/worldmodel
     - models/qlearning/qtable.npz
+    - pipeline/__init__.py
+    - pipeline/baselines
+    - pipeline/config.py
+    - pipeline/control
+    - pipeline/errors.py
     - pipeline/evaluation/__init__.py
     - pipeline/evaluation/metrics.py
     - pipeline/evaluation/simulated.py
     - pipeline/evaluation/summary.py
-    - pipeline/baselines
-    - pipeline/inference
-    - pipeline/control
     - pipeline/expert
-    - pipeline/scenarios.py
-    - pipeline/parallel.py
-    - pipeline/stages/evaluate_sim.py
-    - pipeline/schemas.py
+    - pipeline/inference
     - pipeline/io.py
-    - pipeline/config.py
+    - pipeline/parallel.py
     - pipeline/params.py
-    - pipeline/errors.py
+    - pipeline/scenarios.py
+    - pipeline/schemas.py
+    - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/evaluate_sim.py
+    - pipeline/symbols/__init__.py
+    - pipeline/symbols/features.py
+    - pipeline/symbols/mission.py
+    - pipeline/symbols/motion.py
+    - pipeline/symbols/route.py
+    - pipeline/symbols/spatial.py
+    - pipeline/worldmodel/__init__.py
+    - pipeline/worldmodel/config.py
+    - pipeline/worldmodel/demos.py
+    - pipeline/worldmodel/metrics.py
+    - pipeline/worldmodel/model.py
     params:
     - evaluate_sim
     - planner
@@ -332,17 +464,34 @@ stages:
     - models/gng/real.npz
     - data/flights/flights.parquet
     - data/flights/samples.parquet
+    - pipeline/__init__.py
+    - pipeline/config.py
+    - pipeline/control/__init__.py
+    - pipeline/control/field.py
+    - pipeline/errors.py
+    - pipeline/evaluation/__init__.py
     - pipeline/evaluation/belief_correction.py
     - pipeline/evaluation/path_prediction.py
-    - pipeline/reports/real_figures.py
-    - pipeline/reports/common.py
-    - pipeline/stages/belief_correction.py
-    - pipeline/schemas.py
+    - pipeline/expert/__init__.py
+    - pipeline/expert/config.py
+    - pipeline/expert/ga.py
+    - pipeline/expert/localsearch.py
+    - pipeline/expert/objective.py
+    - pipeline/expert/planner.py
+    - pipeline/expert/rf.py
     - pipeline/io.py
-    - pipeline/config.py
     - pipeline/params.py
-    - pipeline/errors.py
+    - pipeline/reports/common.py
+    - pipeline/reports/real_figures.py
+    - pipeline/scenarios.py
+    - pipeline/schemas.py
+    - pipeline/stages/__init__.py
+    - pipeline/stages/belief_correction.py
     - pipeline/stages/common.py
+    - pipeline/symbols/__init__.py
+    - pipeline/symbols/_gng_kernels.py
+    - pipeline/symbols/features.py
+    - pipeline/symbols/gng.py
     params:
     - belief_correction
     outs:
@@ -365,21 +514,44 @@ stages:
     - models/worldmodel
     - data/scenarios/missions.parquet
     - data/scenarios/targets.parquet
-    - pipeline/evaluation/success.py
+    - pipeline/__init__.py
+    - pipeline/config.py
+    - pipeline/control
+    - pipeline/errors.py
+    - pipeline/evaluation/__init__.py
     - pipeline/evaluation/metrics.py
     - pipeline/evaluation/path_prediction.py
+    - pipeline/evaluation/success.py
+    - pipeline/expert/__init__.py
+    - pipeline/expert/config.py
+    - pipeline/expert/ga.py
+    - pipeline/expert/localsearch.py
+    - pipeline/expert/objective.py
+    - pipeline/expert/planner.py
+    - pipeline/expert/rf.py
     - pipeline/inference
-    - pipeline/control
-    - pipeline/reports/real_figures.py
+    - pipeline/io.py
+    - pipeline/params.py
     - pipeline/reports/common.py
-    - pipeline/stages/success_rate.py
+    - pipeline/reports/real_figures.py
     - pipeline/scenarios.py
     - pipeline/schemas.py
-    - pipeline/io.py
-    - pipeline/config.py
-    - pipeline/params.py
-    - pipeline/errors.py
+    - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/success_rate.py
+    - pipeline/symbols/__init__.py
+    - pipeline/symbols/_gng_kernels.py
+    - pipeline/symbols/features.py
+    - pipeline/symbols/gng.py
+    - pipeline/symbols/mission.py
+    - pipeline/symbols/motion.py
+    - pipeline/symbols/route.py
+    - pipeline/symbols/spatial.py
+    - pipeline/worldmodel/__init__.py
+    - pipeline/worldmodel/config.py
+    - pipeline/worldmodel/demos.py
+    - pipeline/worldmodel/metrics.py
+    - pipeline/worldmodel/model.py
     params:
     - success_rate
     - planner
@@ -429,17 +601,52 @@ stages:
     - reports/figures/fig23_unseen_layout.png
     - reports/figures/fig24_path_prediction.png
     - reports/figures/fig25_success_rates.png
-    - pipeline/reports
-    - pipeline/inference
+    - pipeline/__init__.py
+    - pipeline/baselines/__init__.py
+    - pipeline/baselines/common.py
+    - pipeline/baselines/insertion.py
+    - pipeline/baselines/qlearning.py
+    - pipeline/baselines/solvers.py
+    - pipeline/config.py
+    - pipeline/control/__init__.py
+    - pipeline/control/context.py
+    - pipeline/control/field.py
+    - pipeline/control/filters.py
+    - pipeline/control/simulator.py
+    - pipeline/errors.py
+    - pipeline/evaluation/__init__.py
+    - pipeline/evaluation/metrics.py
     - pipeline/evaluation/simulated.py
     - pipeline/evaluation/summary.py
-    - pipeline/stages/report.py
-    - pipeline/schemas.py
+    - pipeline/expert/__init__.py
+    - pipeline/expert/config.py
+    - pipeline/expert/demonstrations.py
+    - pipeline/expert/ga.py
+    - pipeline/expert/localsearch.py
+    - pipeline/expert/objective.py
+    - pipeline/expert/planner.py
+    - pipeline/expert/rf.py
+    - pipeline/inference
     - pipeline/io.py
-    - pipeline/config.py
+    - pipeline/parallel.py
     - pipeline/params.py
-    - pipeline/errors.py
+    - pipeline/reports
+    - pipeline/scenarios.py
+    - pipeline/schemas.py
+    - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/report.py
+    - pipeline/symbols/__init__.py
+    - pipeline/symbols/features.py
+    - pipeline/symbols/mission.py
+    - pipeline/symbols/motion.py
+    - pipeline/symbols/route.py
+    - pipeline/symbols/spatial.py
+    - pipeline/worldmodel/__init__.py
+    - pipeline/worldmodel/config.py
+    - pipeline/worldmodel/demos.py
+    - pipeline/worldmodel/metrics.py
+    - pipeline/worldmodel/model.py
     params:
     - evaluate_sim
     - planner
