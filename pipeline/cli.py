@@ -8,6 +8,8 @@ import sys
 from pathlib import Path
 from typing import Callable
 
+from pipeline.errors import printable  # file names and cells come from logs: no control characters to the terminal
+
 __all__ = ["main", "COMMANDS", "HELP"]
 
 COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int]]] = {}
@@ -45,14 +47,14 @@ def _check_run(args: argparse.Namespace) -> int:
             fl = read_log(f, args.format, config=cfg)
         except PipelineError as e:
             bad += 1
-            print(f"{f}: REJECTED\n  problem: {e}")
+            print(f"{printable(f)}: REJECTED\n  problem: {printable(e)}")
             continue
         m = fl.meta
         first = m.warnings[0] if m.warnings else "none"
-        extra = f"  topic: {m.extra['topic']}\n" if "topic" in m.extra else ""
-        print(f"{f}: OK\n  format: {m.format}\n  duration: {m.duration_s:.1f} s\n  rows: {m.n_raw_rows}\n"
+        extra = f"  topic: {printable(m.extra['topic'])}\n" if "topic" in m.extra else ""
+        print(f"{printable(f)}: OK\n  format: {m.format}\n  duration: {m.duration_s:.1f} s\n  rows: {m.n_raw_rows}\n"
               f"  invalid rows: {m.n_invalid_rows}\n  samples: {m.n_samples} at {cfg.rate_hz:g} Hz "
-              f"({m.n_valid_samples} valid)\n{extra}  first problem: {first}")
+              f"({m.n_valid_samples} valid)\n{extra}  first problem: {printable(first)}")
     return 1 if bad else 0
 
 
@@ -79,9 +81,9 @@ def _ingest_run(args: argparse.Namespace) -> int:
                 m = write_flight(w, f, str(f), args.format, config=cfg)
             except PipelineError as e:
                 bad += 1
-                print(f"{f}: REJECTED: {e}", file=sys.stderr)
+                print(f"{printable(f)}: REJECTED: {printable(e)}", file=sys.stderr)
                 continue
-            print(f"{f}: {m.format}, {m.n_raw_rows} rows -> {m.n_samples} samples", file=sys.stderr)
+            print(f"{printable(f)}: {m.format}, {m.n_raw_rows} rows -> {m.n_samples} samples", file=sys.stderr)
     print(f"wrote {args.output} ({w.n_rows} samples)", file=sys.stderr)
     return 1 if bad else 0
 
@@ -96,7 +98,7 @@ def _check_quiet(args, config) -> int:
             read_log(f, args.format, config=config)
         except PipelineError as e:
             bad += 1
-            print(f"{f}: REJECTED: {e}", file=sys.stderr)
+            print(f"{printable(f)}: REJECTED: {printable(e)}", file=sys.stderr)
     return 1 if bad else 0
 
 

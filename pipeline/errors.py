@@ -24,3 +24,12 @@ class ManifestError(PipelineError, ValueError):
 
 class MissionFileError(PipelineError, ValueError):
     """A mission file (JSON/YAML: depot, targets, obstacles) is malformed; names the file and the key."""
+
+
+_CONTROL = {c: f"\\x{c:02x}" for c in (*range(0x00, 0x09), *range(0x0b, 0x20), 0x7f, *range(0x80, 0xa0))}
+
+
+def printable(text) -> str:
+    """``text`` safe to print on a terminal: control characters (ANSI escape sequences, carriage returns, ...)
+    that a log file's name or cells could carry are shown as ``\\xNN`` instead of being sent to the terminal."""
+    return str(text).translate(_CONTROL)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import contextlib
+import glob
 import json
 import os
 import tempfile
@@ -21,10 +22,13 @@ __all__ = ["atomic_path", "write_table", "read_table", "write_json", "write_text
 
 @contextlib.contextmanager
 def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
-    """Yield a temporary path next to ``path``; on success it is renamed onto ``path``, on error removed."""
+    """Yield a temporary path next to ``path``; on success it is renamed onto ``path``, on error removed. A
+    process killed mid-write (SIGKILL, power loss) leaves ``path`` as it was and its temporary file behind; the
+    next successful write of ``path`` removes such leftovers (one writer per output, as DVC runs stages)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix or ".tmp", dir=path.parent)
+    prefix, sfx = f".{path.name}.", suffix or ".tmp"
+    fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=sfx, dir=path.parent)
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -34,6 +38,9 @@ def atomic_path(path: str | Path, suffix: str | None = None) -> Iterator[Path]:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
         raise
+    for stale in path.parent.glob(f"{glob.escape(prefix)}*{glob.escape(sfx)}"):
+        with contextlib.suppress(FileNotFoundError):
+            stale.unlink()
 
 
 def _to_arrow(data: pl.DataFrame | pa.Table) -> pa.Table:

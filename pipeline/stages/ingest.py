@@ -7,7 +7,7 @@ import logging
 import sys
 from pathlib import Path
 
-from pipeline.errors import PipelineError
+from pipeline.errors import PipelineError, printable
 from pipeline.flightlogs.ingest import TABLES, run_ingest
 from pipeline.stages.common import progress_disabled, setup, stage_io
 
@@ -21,12 +21,12 @@ def main() -> None:
         res = run_ingest(sources, {n: io.out(f"flights/{n}.parquet") for n in TABLES}, io.out("ingest.json"), cfg,
                          base=Path.cwd(), progress=not progress_disabled())
     except PipelineError as e:  # only with ingest.strict: true
-        logging.error("ingest.strict is true and a file was rejected: %s", e)
+        logging.error("ingest.strict is true and a file was rejected: %s", printable(e))
         sys.exit(1)
     ok = [r for r in res.report if r.status == "ok"]
     for r in res.report:
         if r.status != "ok":
-            logging.warning("rejected %s: %s", r.file, r.reason)
+            logging.warning("rejected %s: %s", printable(r.file), printable(r.reason))
     logging.info("%d files ingested, %d rejected; %d samples", len(ok), res.n_rejected, res.n_samples)
 
 

@@ -38,3 +38,16 @@ def test_ingest_to_parquet(tmp_path, capsys):
     assert "c.csv: REJECTED" in capsys.readouterr().err and out2.exists()
     out3 = tmp_path / "out3.parquet"
     assert main(["ingest", str(a), str(bad), "-o", str(out3), "--strict"]) == 1 and not out3.exists()
+
+
+def test_control_characters_of_a_log_never_reach_the_terminal(tmp_path):
+    """A file name and a cell with an ANSI escape sequence and a carriage return: shown as \\xNN (issue 11 §5)."""
+    import subprocess
+    import sys
+
+    f = tmp_path / "evil\x1b[2J\rname.csv"
+    f.write_text("time(millisecond),latitude,longitude\n0,\x1b[31mred,1\n")
+    proc = subprocess.run([sys.executable, "-m", "pipeline.cli", "check", str(f)], capture_output=True, text=True)
+    assert proc.returncode == 1
+    assert "\x1b" not in proc.stdout + proc.stderr and "\r" not in proc.stdout + proc.stderr
+    assert "\\x1b[2J\\x0dname.csv" in proc.stdout

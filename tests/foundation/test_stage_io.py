@@ -88,3 +88,16 @@ def test_every_stage_lists_every_pipeline_module_its_code_imports():
         missing = sorted(f for f in _imported_modules(m.group(1), root)
                          if f not in deps and not any(f.startswith(d.rstrip("/") + "/") for d in deps))
         assert not missing, (name, missing)
+
+
+def test_atomic_write_removes_what_a_killed_write_left(tmp_path):
+    from pipeline.io import atomic_path
+
+    out = tmp_path / "t.parquet"
+    left = tmp_path / ".t.parquet.abc123.parquet"      # what a SIGKILL mid-write leaves
+    left.write_bytes(b"half")
+    other = tmp_path / ".u.parquet.abc123.parquet"     # another output's: not touched
+    other.write_bytes(b"x")
+    with atomic_path(out, ".parquet") as tmp:
+        tmp.write_bytes(b"whole")
+    assert out.read_bytes() == b"whole" and not left.exists() and other.exists()
