@@ -198,9 +198,8 @@ def _ulog_local(path: Path, d: dict, warnings: list[str]) -> RawLog:
 
 def _ulog_gps(path: Path, d: dict, warnings: list[str]) -> RawLog:
     """``vehicle_gps_position`` (geodetic), valid where the fix is 3-D or better."""
-    for k in ("timestamp",):
-        if k not in d:
-            raise FlightLogError(f"{path}: topic vehicle_gps_position: field {k!r} missing")
+    if "timestamp" not in d:
+        raise FlightLogError(f"{path}: topic vehicle_gps_position: field 'timestamp' missing")
     ts = d["timestamp"].astype(np.int64)
     if "latitude_deg" in d:
         lat, lon = d["latitude_deg"].astype(np.float64), d["longitude_deg"].astype(np.float64)

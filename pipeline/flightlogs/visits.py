@@ -8,10 +8,9 @@ from scipy.cluster.hierarchy import fcluster, linkage
 
 from pipeline.flightlogs.config import VisitConfig
 
-__all__ = ["radius_visits", "dwell_points", "cluster_dwells", "cluster_means", "VisitInput", "VISIT_COLUMNS", "VISIT_INPUT"]
+__all__ = ["radius_visits", "dwell_points", "cluster_dwells", "cluster_means", "VisitInput", "VISIT_COLUMNS"]
 
 VISIT_COLUMNS = ("flight_id", "experiment_id", "uav_id", "target_id", "t_arrive", "t_leave", "x", "y")
-VISIT_INPUT = ("t", "x", "y", "vx", "vy", "valid")   # the samples columns visits and dwells read
 
 
 def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
