@@ -107,7 +107,7 @@ stages:
     - ingest
     outs:
     - data/flights/flights.parquet
-    - data/flights/samples.parquet
+    - data/flights/samples
     - data/flights/visits.parquet
     - data/flights/exp_targets.parquet
     - data/flights/pilot_plans.parquet
@@ -203,7 +203,7 @@ stages:
   features_real:
     cmd: python -m pipeline.stages.features real
     deps:
-    - data/flights/samples.parquet
+    - data/flights/samples
     - data/flights/flights.parquet
     - pipeline/__init__.py
     - pipeline/config.py
@@ -463,7 +463,7 @@ stages:
     - data/symbols/segments_real.parquet
     - models/gng/real.npz
     - data/flights/flights.parquet
-    - data/flights/samples.parquet
+    - data/flights/samples
     - pipeline/__init__.py
     - pipeline/config.py
     - pipeline/control/__init__.py
@@ -507,7 +507,7 @@ stages:
     - data/flights/flights.parquet
     - data/flights/exp_targets.parquet
     - data/flights/pilot_plans.parquet
-    - data/flights/samples.parquet
+    - data/flights/samples
     - data/eval/belief.parquet
     - reports/eval/belief.json
     - models/gng/real.npz

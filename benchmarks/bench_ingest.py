@@ -70,7 +70,7 @@ def run_read_log(src: str, out: str) -> dict:
 
 def run_stage(src: str, out: str) -> dict:
     from pipeline.flightlogs.config import IngestConfig
-    from pipeline.flightlogs.ingest import TABLES, run_ingest
+    from pipeline.flightlogs.ingest import output_paths, run_ingest
 
     raw = Path(out) / "raw"
     raw.mkdir(parents=True, exist_ok=True)
@@ -78,8 +78,7 @@ def run_stage(src: str, out: str) -> dict:
     if not link.exists():
         link.symlink_to(src)
     t0 = time.perf_counter()
-    res = run_ingest([(raw, "")], {n: Path(out) / f"{n}.parquet" for n in TABLES}, Path(out) / "ingest.json",
-                     IngestConfig(strict=True))
+    res = run_ingest([(raw, "")], output_paths(out), Path(out) / "ingest.json", IngestConfig(strict=True))
     t2 = time.perf_counter()
     return {"rows": res.report[0].n_raw_rows, "samples": res.n_samples, "total_s": t2 - t0}
 

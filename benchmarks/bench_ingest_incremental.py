@@ -53,7 +53,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
 
     from pipeline.flightlogs.config import IngestConfig
-    from pipeline.flightlogs.ingest import TABLES, run_ingest
+    from pipeline.flightlogs.ingest import output_paths, run_ingest
 
     with tempfile.TemporaryDirectory(prefix="incr-") as tmp:
         tmp = Path(tmp)
@@ -70,10 +70,9 @@ def main(argv=None) -> int:
             out = tmp / tag
             cfg = IngestConfig(cache_dir=None if cache_dir is None else str(cache_dir))
             t = time.perf_counter()
-            res = run_ingest([(tmp / "flights", "")], {n: out / f"{n}.parquet" for n in TABLES}, out / "ingest.json",
-                             cfg, base=tmp)
+            res = run_ingest([(tmp / "flights", "")], output_paths(out), out / "ingest.json", cfg, base=tmp)
             dt = time.perf_counter() - t
-            return dt, res, {n: (out / f"{n}.parquet").read_bytes() for n in TABLES}
+            return dt, res, {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
 
         run("warmup", None)   # numba kernels compiled / loaded, page cache warm: all runs see the same machine
         t_plain, res, _ = run("plain", None)
@@ -82,12 +81,14 @@ def main(argv=None) -> int:
         shutil.move(str(logs[-1]), flights / logs[-1].name)
         t_add, resa, got = run("added", cache)
         _, _, ref = run("scratch_after", None)
-        same = all(got[n] == ref[n] for n in TABLES)
+        same = got == ref
     print(f"== bench_ingest_incremental: {a.logs} logs ({how}); {res.n_samples} samples")
     print(f"   from scratch, no cache : {t_plain:7.2f} s")
     print(f"   from scratch, cold     : {t_cold:7.2f} s  (fills the cache)")
-    print(f"   unchanged re-run       : {t_warm:7.2f} s  ({resw.n_cached} cached, {resw.n_read} read)")
-    print(f"   after adding one log   : {t_add:7.2f} s  ({resa.n_cached} cached, {resa.n_read} read)")
+    print(f"   unchanged re-run       : {t_warm:7.3f} s  ({resw.n_cached} cached, {resw.n_read} read, "
+          f"{resw.n_experiments_cached} experiments replayed)")
+    print(f"   after adding one log   : {t_add:7.3f} s  ({resa.n_cached} cached, {resa.n_read} read, "
+          f"{resa.n_experiments_cached} experiments replayed)")
     ratio = t_add / t_plain
     print(f"   added / from scratch   : {100 * ratio:.2f} %  (target <= 2 %)  {'PASS' if ratio <= 0.02 else 'FAIL'}")
     print(f"   outputs after adding one == a from-scratch ingest of the new folder: {same}")

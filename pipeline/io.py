@@ -17,7 +17,10 @@ import pyarrow.parquet as pq
 from pipeline.errors import SchemaError
 from pipeline.schemas import check_version, schema, validate
 
-__all__ = ["atomic_path", "write_table", "read_table", "write_json", "write_text", "write_npz", "read_npz"]
+__all__ = ["atomic_path", "write_table", "read_table", "table_parts", "write_json", "write_text", "write_npz",
+           "read_npz", "json_default", "PART_GLOB"]
+
+PART_GLOB = "part-*.parquet"   # the files of a partitioned table (a folder; read in name order)
 
 
 @contextlib.contextmanager
@@ -57,18 +60,31 @@ def write_table(data: pl.DataFrame | pa.Table, path: str | Path, name: str) -> P
     return Path(path)
 
 
+def table_parts(path: str | Path) -> list[Path]:
+    """The part files of a partitioned table (a folder of ``part-NNNNNN.parquet``), in order."""
+    return sorted(Path(path).glob(PART_GLOB))
+
+
 def read_table(path: str | Path, name: str) -> pl.DataFrame:
-    """Read a Parquet table written by :func:`write_table`, refusing unknown schema versions."""
+    """Read a Parquet table written by :func:`write_table` -- or a partitioned table, a folder of parts
+    (:func:`table_parts`, e.g. ``data/flights/samples/``), concatenated in order -- refusing unknown schema
+    versions."""
     path = Path(path)
     if not path.exists():
         sch_stage = schema(name).metadata[b"stage"].decode()
         raise SchemaError(f"{path}: table {name!r} not found; build it with `dvc repro {sch_stage}`")
-    meta = pq.read_schema(path).metadata
-    check_version(meta, name, str(path))
-    return pl.from_arrow(validate(pq.read_table(path), name, where=str(path)))
+    parts = table_parts(path) if path.is_dir() else [path]
+    if not parts:
+        raise SchemaError(f"{path}: partitioned table {name!r} has no {PART_GLOB} files")
+    tabs = []
+    for p in parts:
+        check_version(pq.read_schema(p).metadata, name, str(p))
+        tabs.append(validate(pq.read_table(p), name, where=str(p)))
+    return pl.from_arrow(tabs[0] if len(tabs) == 1 else pa.concat_tables(tabs))
 
 
-def _json_default(o: Any):
+def json_default(o: Any):
+    """``json.dumps(default=)`` of every JSON writer here: numpy scalars and arrays, paths."""
     if isinstance(o, (np.integer,)):
         return int(o)
     if isinstance(o, (np.floating,)):
@@ -82,7 +98,7 @@ def _json_default(o: Any):
 
 def write_json(obj: Any, path: str | Path) -> Path:
     with atomic_path(path, ".json") as tmp:
-        tmp.write_text(json.dumps(obj, indent=2, sort_keys=True, default=_json_default, allow_nan=False) + "\n")
+        tmp.write_text(json.dumps(obj, indent=2, sort_keys=True, default=json_default, allow_nan=False) + "\n")
     return Path(path)
 
 

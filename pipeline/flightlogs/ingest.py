@@ -2,9 +2,12 @@
 per-file report. One bad file never stops the others unless ``strict``."""
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
+import json
 import logging
+import textwrap
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,12 +15,13 @@ from pathlib import Path
 import numpy as np
 import polars as pl
 import pyarrow as pa
+import pyarrow.parquet as pq
 
 from pipeline.errors import FlightLogError, ManifestError
 from pipeline.flightlogs.config import IngestConfig
 from pipeline.flightlogs.manifest import Experiment, discover_experiments, to_local
 from pipeline.flightlogs.ingest_cache import IngestCache
-from pipeline.flightlogs.writer import SamplesWriter, write_blocks, write_flight
+from pipeline.flightlogs.writer import SamplesParts, write_flight
 from pipeline.flightlogs.visits import (
     VISIT_COLUMNS,
     VisitInput,
@@ -26,16 +30,23 @@ from pipeline.flightlogs.visits import (
     dwell_points,
     radius_visits,
 )
-from pipeline.io import write_json, write_table
+from pipeline.io import atomic_path, json_default, write_table
 from pipeline.schemas import polars_schema
 
-__all__ = ["IngestResult", "ingest_experiments", "run_ingest", "sha256_file", "empty_tables", "TABLES"]
+__all__ = ["IngestResult", "FileReport", "ingest_experiments", "run_ingest", "write_report", "output_paths", "sha256_file", "empty_tables",
+           "TABLES"]
 
 TABLES = ("flights", "samples", "visits", "exp_targets", "pilot_plans")   # the stage's output tables
 log = logging.getLogger(__name__)
 
 FLIGHT_SCHEMA, SAMPLE_SCHEMA, VISIT_SCHEMA, TARGET_SCHEMA, PLAN_SCHEMA = (
     polars_schema(n) for n in ("flights", "samples", "visits", "exp_targets", "pilot_plans"))   # pipeline/schemas.py
+
+
+def output_paths(folder: str | Path) -> dict[str, Path]:
+    """The stage's layout of the :data:`TABLES` under ``folder``: ``samples/`` (partitioned), ``<name>.parquet``."""
+    folder = Path(folder)
+    return {n: folder / (n if n == "samples" else f"{n}.parquet") for n in TABLES}
 
 
 def sha256_file(path: Path) -> str:
@@ -66,12 +77,39 @@ class FileReport:
     n_invalid_rows: int | None = None
     reason: str | None = None
     warnings: list = field(default_factory=list)
+    rendered: str | None = field(default=None, repr=False, compare=False)   # json_text(), when already known
 
-    def as_dict(self) -> dict:
-        d = dataclasses.asdict(self)
-        if self.flight_id is None:
+    def json_text(self) -> str:
+        """This entry as ``reports/ingest.json`` nests it: ``write_json``'s layout (indent 2, sorted keys) two
+        levels deep. Kept by the ingest cache, so a replayed experiment's entries are not rendered again."""
+        if self.rendered is None:
+            self.rendered = textwrap.indent(json.dumps(self.as_dict(), indent=2, sort_keys=True, allow_nan=False,
+                                                       default=json_default),
+                                            "    ")
+        return self.rendered
+
+    def as_dict(self, keep_none_flight: bool = False) -> dict:
+        d = {f: getattr(self, f) for f in _REPORT_FIELDS}
+        d["warnings"] = list(d["warnings"])
+        if self.flight_id is None and not keep_none_flight:
             del d["flight_id"]
         return d
+
+
+_REPORT_FIELDS = tuple(f.name for f in dataclasses.fields(FileReport) if f.name != "rendered")
+
+
+def write_report(report: list[FileReport], path: str | Path, **header) -> Path:
+    """``reports/ingest.json``: ``header`` and the entries as ``"files"``, byte for byte what
+    ``write_json({**header, "files": [r.as_dict() ...]})`` writes, from each entry's :meth:`FileReport.json_text`
+    (tested against ``write_json``)."""
+    items = [(k, json.dumps(v, allow_nan=False, default=json_default)) for k, v in header.items()]
+    files = ",\n".join(r.json_text() for r in report)
+    items.append(("files", "[\n" + files + "\n  ]" if report else "[]"))
+    body = ",\n".join(f"  {json.dumps(k)}: {v}" for k, v in sorted(items))
+    with atomic_path(path, ".json") as tmp:
+        tmp.write_text("{\n" + body + "\n}\n")
+    return Path(path)
 
 
 @dataclass
@@ -81,6 +119,7 @@ class IngestResult:
     n_samples: int | None = None   # samples rows (also when they went to a writer and tables["samples"] is empty)
     n_cached: int = 0              # flights taken from the ingest cache (run_ingest with ingest.cache_dir)
     n_read: int = 0                # flights (and rejected files) read from their log
+    n_experiments_cached: int = 0  # experiments replayed whole from the cache (nothing read, hashed or computed)
 
     @property
     def n_rejected(self) -> int:
@@ -104,36 +143,36 @@ def _reject_manifest(eid: str, man: Path, err: Exception, base, strict: bool) ->
 
 
 def _read_flight(fe, fid: str, sink, samples: VisitInput, config: IngestConfig, origin, cache, digest):
-    """One flight into ``sink`` and ``samples``: from the cache when it holds the file's entry (``digest``, the
-    future of the file's sha256, confirms it), else read with :func:`write_flight` (and kept in the cache)."""
+    """One flight into ``sink`` (its own part) and ``samples``: from the cache when it holds the file's entry
+    (keyed by ``digest``, the future of the file's sha256), else read with :func:`write_flight` (and kept in the
+    cache)."""
     kw = dict(config=config.canon, origin=origin, mcap_topic=fe.topic)
     if cache is None:
-        return write_flight(sink, fe.path, fid, fe.format, observer=samples, **kw)
-    sha = cache.expected_sha(fe.path)
-    if sha is not None:
-        key = cache.key(sha, fe.format, fe.topic, origin)
-        entry = cache.get(key)
-        if entry is not None and digest.result() == sha:
-            cache.remember(fe.path, sha)
-            meta, blocks = cache.replay(key, entry, fe.path)     # a cached rejection raises its error
-            write_blocks(sink, blocks, fid, samples)
-            return meta
-    rec = cache.recorder(samples)
+        with sink.flight() as w:
+            return write_flight(w, fe.path, fid, fe.format, observer=samples, **kw)
+    key = cache.flight_key(digest.result(), fe.format, fe.topic, origin, fid)
+    entry = cache.flight(key)
+    if entry is not None:
+        meta = cache.replay_flight(key, entry, fe.path)     # a cached rejection raises its error
+        if entry["part"] is not None:
+            part = cache.part_path(key)
+            sink.add_part(part, meta.n_samples)
+            for b in pq.ParquetFile(part).iter_batches(columns=list(VisitInput.COLUMNS)):
+                samples.add(pa.Table.from_batches([b]))
+        return meta
+    n0 = len(sink.parts)
     try:
-        meta = write_flight(sink, fe.path, fid, fe.format, observer=rec, **kw)
+        with sink.flight() as w:
+            meta = write_flight(w, fe.path, fid, fe.format, observer=samples, **kw)
     except FlightLogError as e:
-        sha = digest.result()
-        cache.remember(fe.path, sha)
-        cache.put_error(cache.key(sha, fe.format, fe.topic, origin), e, fe.path)
+        cache.put_error(key, e, fe.path)
         raise
-    sha = digest.result()
-    cache.remember(fe.path, sha)
-    cache.put_ok(cache.key(sha, fe.format, fe.topic, origin), meta, rec, fe.path)
+    cache.put_flight(key, meta, sink.parts[-1] if len(sink.parts) > n0 else None, fe.path)
     return meta
 
 
 def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: dict[str, list],
-                report: list[FileReport], sink, hasher: ThreadPoolExecutor, cache=None):
+                report: list[FileReport], sink, digests: dict, cache=None):
     """Ingest one experiment. Each flight is read block by block straight into ``sink`` (:func:`write_flight`:
     rolled back if the flight is rejected); once accepted its visit rows are computed (dwells at once; radius
     visits as soon as the targets' local positions are final), so memory holds one flight's visit input
@@ -142,7 +181,6 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
     origin = exp.origin  # else the first accepted geodetic flight's first fix (never changes once set)
     vc = config.visits
     where = str(exp.manifest or exp.folder)
-    digests = {fe: hasher.submit(sha256_file, fe.path) for fe in exp.flights}
     targets = {"pos": None, "error": None}   # manifest targets in the local frame, computed once
     pending = []                             # (flight_id, uav_id, samples) of flights waiting for the targets
     dwells = []
@@ -160,9 +198,9 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
             ids = np.array([tid for tid, _ in exp.targets], np.int32)
             for fid, uav_id, samples in pending:
                 v = radius_visits(samples, targets["pos"], ids, vc, min_stay_s=vc.t_dwell / 2)
-                out["visits"].append(v.with_columns(flight_id=pl.lit(fid),
-                                                    experiment_id=pl.lit(exp.experiment_id),
-                                                    uav_id=pl.lit(uav_id, pl.Int32)))
+                out["visits"].extend(_visit_rows(v.with_columns(flight_id=pl.lit(fid),
+                                                                experiment_id=pl.lit(exp.experiment_id),
+                                                                uav_id=pl.lit(uav_id, pl.Int32))))
         pending.clear()
 
     for fe in exp.flights:
@@ -225,17 +263,73 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
         dw = dw.with_columns(target_id=pl.Series(lab + 1, dtype=pl.Int32))
         out["exp_targets"].extend((exp.experiment_id, int(t) + 1, float(x), float(y), float("nan"), "dwell")
                                   for t, (x, y) in zip(*cluster_means(xy, lab)))
-        out["visits"].append(dw)
+        out["visits"].extend(_visit_rows(dw))
     if exp.pilot_allocation:
         for u, seq in sorted(exp.pilot_allocation.items()):
             out["pilot_plans"].extend((exp.experiment_id, u, k, t) for k, t in enumerate(seq))
 
 
+def _visit_rows(v: pl.DataFrame) -> list[tuple]:
+    return v.select(VISIT_COLUMNS).cast(VISIT_SCHEMA).rows()
+
+
+class _Done:
+    """A finished future (a digest the cache already knows)."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def result(self):
+        return self.value
+
+
+def _cached_experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: dict[str, list],
+                       report: list[FileReport], sink, hasher: ThreadPoolExecutor, cache: IngestCache | None) -> None:
+    """:func:`_experiment`, or its outputs replayed from the cache when neither the experiment nor any of its
+    files changed (``ingest_cache``: experiment entries); a run that computed them stores them."""
+    known = [cache.known_sha(fe.path) for fe in exp.flights] if cache is not None else [None] * len(exp.flights)
+    if cache is not None and None not in known:
+        key = cache.experiment_key(exp, known, base)
+        e = cache.experiment(key)
+        if e is not None:
+            cache.replay_experiment(key, e)
+            for fk, n in e["parts"]:
+                sink.add_part(cache.part_path(fk), n)
+            out["flights"].extend(e["flights"])
+            report.extend(FileReport(**r, rendered=t) for r, t in zip(e["report"], e["report_json"]))
+            for name in ("visits", "exp_targets", "pilot_plans"):
+                out[name].extend(map(tuple, e[name]))
+            return
+    # one thread hashes the files (hashlib releases the GIL): a file hashes while the one before is parsed
+    digests = {fe: _Done(s) if s is not None else hasher.submit(sha256_file, fe.path)
+               for fe, s in zip(exp.flights, known)}
+    if cache is None:
+        return _experiment(exp, config, base, out, report, sink, digests)
+    at = {k: len(v) for k, v in out.items()}
+    r0, p0, k0, u0 = len(report), len(cache.run_parts), len(cache.run_keys), cache.n_uncached
+    _experiment(exp, config, base, out, report, sink, digests, cache)
+    shas = [digests[fe].result() for fe in exp.flights]
+    for fe, s, k in zip(exp.flights, shas, known):
+        if k is None:
+            cache.remember(fe.path, s)
+    if cache.n_uncached == u0:
+        cache.put_experiment(cache.experiment_key(exp, shas, base), {
+            "flight_keys": cache.run_keys[k0:], "parts": cache.run_parts[p0:],
+            "report": [r.as_dict(keep_none_flight=True) for r in report[r0:]],
+            "report_json": [r.json_text() for r in report[r0:]],
+            **{name: out[name][at[name]:] for name in ("flights", "visits", "exp_targets", "pilot_plans")}})
+
+
 class _Blocks:
-    """The in-memory samples sink of :func:`ingest_experiments` (``write_flight``'s mark/write/rollback)."""
+    """The in-memory samples sink of :func:`ingest_experiments` (a flight's ``mark``/``write``/``rollback``)."""
 
     def __init__(self, blocks: list):
         self.blocks = blocks
+        self.parts = ()
+
+    @contextlib.contextmanager
+    def flight(self):
+        yield self
 
     def mark(self) -> int:
         return len(self.blocks)
@@ -248,32 +342,33 @@ class _Blocks:
 
 
 def ingest_experiments(experiments: list, config: IngestConfig, base: Path | None = None,
-                       progress: bool = False, samples: SamplesWriter | None = None,
+                       progress: bool = False, samples: SamplesParts | None = None,
                        cache: IngestCache | None = None) -> IngestResult:
     """Ingest experiments (from :func:`discover_experiments`); ``base`` makes report/file paths relative.
-    With an open ``samples`` writer each flight's samples are written as it is read and ``tables["samples"]`` of
-    the result is empty (memory holds a block of a flight and its visit input, not the samples); without one they
-    are collected in memory."""
+    With an open ``samples`` output (:class:`SamplesParts`) each flight's samples are written to its part as it is
+    read and ``tables["samples"]`` of the result is empty (memory holds a block of a flight and its visit input,
+    not the samples); without one they are collected in memory. ``cache`` needs ``samples``."""
+    if cache is not None and samples is None:
+        raise ValueError("the ingest cache keeps the parts of a SamplesParts output: pass samples=")
     from tqdm import tqdm
 
     out: dict[str, list] = {k: [] for k in ("flights", "samples", "visits", "exp_targets", "pilot_plans")}
     report: list[FileReport] = []
-    # one thread hashes the files (hashlib releases the GIL): a file hashes while it is parsed
     with ThreadPoolExecutor(max_workers=1) as hasher:
         for exp in tqdm(experiments, desc="ingest", unit="experiment", disable=not progress):
             if isinstance(exp, tuple):  # a manifest that failed to load
                 eid, man, err = exp
                 report.append(_reject_manifest(eid, man, err, base, config.strict))
                 continue
-            _experiment(exp, config, base, out, report, _Blocks(out["samples"]) if samples is None else samples,
-                        hasher, cache)
+            _cached_experiment(exp, config, base, out, report,
+                               _Blocks(out["samples"]) if samples is None else samples, hasher, cache)
     tables = empty_tables()
     if out["flights"]:
         tables["flights"] = pl.DataFrame(out["flights"], schema=FLIGHT_SCHEMA)
     if out["samples"]:
         tables["samples"] = pl.from_arrow(pa.concat_tables(out["samples"]), rechunk=False)
     if out["visits"]:
-        tables["visits"] = pl.concat([v.select(VISIT_COLUMNS).cast(VISIT_SCHEMA) for v in out["visits"]])
+        tables["visits"] = pl.DataFrame(out["visits"], schema=VISIT_SCHEMA, orient="row")
     if out["exp_targets"]:
         tables["exp_targets"] = pl.DataFrame(out["exp_targets"], schema=TARGET_SCHEMA, orient="row") \
             .with_columns(pl.col("z").fill_nan(None))
@@ -291,17 +386,16 @@ def run_ingest(sources: list[tuple[str | Path, str]], out: dict[str, str | Path]
     experiments = []
     for folder, prefix in sources:
         experiments += discover_experiments(folder, prefix=prefix)
-    cache = IngestCache(config.cache_dir, config.canon) if config.cache_dir else None
-    with SamplesWriter(out["samples"]) as w:  # atomic: nothing is left behind if ingest raises (strict)
+    cache = IngestCache(config.cache_dir, config) if config.cache_dir else None
+    with SamplesParts(out["samples"]) as w:  # atomic: nothing is left behind if ingest raises (strict)
         res = ingest_experiments(experiments, config, base=base, progress=progress, samples=w, cache=cache)
     res.n_samples = w.n_rows
     for name in ("flights", "visits", "exp_targets", "pilot_plans"):
         write_table(res.tables[name], out[name], name)
     ok = [r for r in res.report if r.status == "ok"]
-    write_json({"n_files": len(res.report), "n_ok": len(ok), "n_rejected": res.n_rejected,
-                "n_experiments": res.tables["flights"]["experiment_id"].n_unique(),
-                "files": [r.as_dict() for r in res.report]}, report_path)
+    write_report(res.report, report_path, n_files=len(res.report), n_ok=len(ok), n_rejected=res.n_rejected,
+                 n_experiments=res.tables["flights"]["experiment_id"].n_unique())
     if cache is not None:
         cache.save()   # after the outputs: a crash before leaves the previous cache, still valid
-        res.n_cached, res.n_read = cache.hits, cache.misses
+        res.n_cached, res.n_read, res.n_experiments_cached = cache.hits, cache.misses, cache.experiment_hits
     return res

@@ -1,172 +1,235 @@
-"""Per-file incremental ingest: a content-addressed cache of canonicalised flights inside the ``ingest`` stage.
+"""Incremental ingest: a content-addressed cache of flights and of whole experiments inside the ``ingest`` stage.
 
 DVC re-runs a stage whole when one file of a directory dependency changes, so the stage keeps its own cache
-(``ingest.cache_dir``, default ``.cache/ingest``; outside every DVC output, git- and DVC-ignored). A flight's
-entry is keyed by everything its canonical samples depend on: the file's sha256, its format and MCAP topic
-override, the ENU origin it was read with, the ``ingest.canon`` parameters and the source code of the flight-log
-package (a code change invalidates every entry). An entry holds the samples (without ``flight_id``) and the
-:class:`FlightMeta`, or the :class:`FlightLogError` the file gave (a bad file is not re-read either).
+(``ingest.cache_dir``, default ``.cache/ingest``; outside every DVC output, git- and DVC-ignored). Two levels:
 
-The cache mirrors the last run: its store (``flights-<id>.arrow``, one Arrow IPC file memory-mapped on the next run,
-so a hit is a zero-copy slice) is rewritten at the end of every run with exactly the flights of that run; files
-that left the folder leave the cache. A ``(path, size, mtime)`` index says which digest a file had last time,
-so the stage looks an entry up while the file is still being hashed and only waits for the hash to confirm it.
-Outputs are byte-identical to an ingest without the cache (tested). Flights of more than ``MAX_ROWS`` samples are
-not cached (their parse dominates anyway, and their copy would double the disk use).
+* **Flights.** An entry is keyed by everything a flight's canonical samples depend on: the file's sha256, its
+  format and MCAP topic override, the ENU origin it was read with, its ``flight_id``, the ``ingest.canon``
+  parameters and the source code of the flight-log package (a code change invalidates every entry). It holds the
+  flight's :class:`FlightMeta` and its part of the partitioned ``samples`` output (``parts/<key>.parquet``, a hard
+  link to the part the run wrote, so keeping it costs no disk and re-using it copies no bytes), or the
+  :class:`FlightLogError` the file gave (a bad file is not re-read either).
+* **Experiments.** An entry is keyed by the :class:`Experiment` (manifest contents, folder, flights, as
+  ``repr``), the sha256 of each of its files, the report's base folder and, on top of the flight key's salt, the
+  ``ingest.visits`` parameters and ``strict``. It holds everything the experiment added to the outputs: its
+  ``flights`` rows and report entries, visits, targets and pilot plans, and its flights' parts. An unchanged
+  experiment is replayed without reading, hashing or computing anything: what makes adding one log to 1,000
+  cost a few per cent of a full ingest (``benchmarks/bench_ingest_incremental.py``).
+
+A file's sha256 is taken from a stat index (size, mtime, ctime, inode, as git's index and DVC's state do) when
+none of these changed since it was hashed; any write changes ctime, which cannot be set back. As in git, a file
+whose mtime or ctime was within ``RACY_NS`` of the moment it was recorded is not trusted (timestamps are coarse:
+a write in the same tick would look unchanged) and is hashed again.
+
+The cache mirrors the last run: ``entries.json`` (replaced atomically, at the end of a successful run, after the
+outputs) holds exactly the entries that run used, and the part files no entry names are deleted then. A crash
+leaves the previous ``entries.json``, whose parts are all still there. A part whose size or mtime changed (a
+hard-linked output edited in place) is a miss. Outputs are byte-identical to an ingest without the cache
+(tested).
 """
 from __future__ import annotations
 
+import contextlib
+import gc
 import hashlib
 import json
 import os
+import time
 from dataclasses import asdict
 from pathlib import Path
 
-import pyarrow as pa
-
 from pipeline.errors import FlightLogError
-from pipeline.flightlogs.config import CanonConfig
+from pipeline.flightlogs.config import IngestConfig
 from pipeline.flightlogs.core import FlightMeta
 from pipeline.io import atomic_path
 
-__all__ = ["IngestCache", "MAX_ROWS"]
+__all__ = ["IngestCache", "RACY_NS"]
 
-MAX_ROWS = 1 << 20
-_FORMAT = "flyinf-ingest-cache-1"
-_PATH = "\0path\0"   # the file's path in a cached error message (restored to the path it has now)
+_FORMAT = "flyinf-ingest-cache-2"
+_PATH = "\0path\0"    # the file's path in a cached message (restored to the path it has now)
+RACY_NS = 1_000_000_000
 
 
 def _code_version() -> str:
     h = hashlib.sha256(_FORMAT.encode())
     pkg = Path(__file__).resolve().parent
-    for p in sorted(pkg.glob("*.py")) + [pkg.parent / "schemas.py"]:
+    for p in sorted(pkg.glob("*.py")) + [pkg.parent / "schemas.py", pkg.parent / "io.py"]:
         h.update(p.name.encode() + b"\0" + p.read_bytes())
     return h.hexdigest()
 
 
-class _Recorder:
-    """``write_flight`` observer: passes each block on to ``inner`` and keeps it for the cache (given up past
-    ``MAX_ROWS`` rows)."""
+@contextlib.contextmanager
+def _no_gc():
+    """The cycle collector paused while JSON (acyclic: dicts, lists, strings) is built or walked: a full
+    collection over a big heap costs tens of ms and finds nothing here."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
-    def __init__(self, inner):
-        self.inner = inner
-        self.blocks: list[pa.Table] | None = []
-        self.n = 0
 
-    def add(self, tab: pa.Table) -> None:
-        self.inner.add(tab)
-        if self.blocks is not None:
-            self.n += tab.num_rows
-            if self.n <= MAX_ROWS:
-                self.blocks.append(tab)
-            else:
-                self.blocks = None
-
-    def clear(self) -> None:
-        self.inner.clear()
-        self.blocks, self.n = [], 0
+def _sha(*parts) -> str:
+    return hashlib.sha256(json.dumps(parts).encode()).hexdigest()
 
 
 class IngestCache:
-    def __init__(self, folder: str | Path, config: CanonConfig):
+    def __init__(self, folder: str | Path, config: IngestConfig):
         self.folder = Path(folder)
-        self.folder.mkdir(parents=True, exist_ok=True)
-        self._salt = json.dumps({"code": _code_version(), "canon": asdict(config)}, sort_keys=True, default=str)
-        self._index: dict = {}
-        self._entries: dict = {}
-        self._store = None
-        self._store_name = None
+        self.parts = self.folder / "parts"
+        self.parts.mkdir(parents=True, exist_ok=True)
+        self._parts_s = str(self.parts)
+        code = _code_version()
+        self._salt = json.dumps({"code": code, "canon": asdict(config.canon)}, sort_keys=True, default=str)
+        self._exp_salt = json.dumps({"code": code, "canon": asdict(config.canon), "visits": asdict(config.visits),
+                                     "strict": config.strict}, sort_keys=True, default=str)
+        self._exp_hash = hashlib.sha256(self._exp_salt.encode() + b"\0")
+        self._index, self._flights, self._experiments = {}, {}, {}
         try:
-            state = json.loads((self.folder / "entries.json").read_text())
+            with _no_gc():
+                state = json.loads((self.folder / "entries.json").read_text())
             if state.get("format") == _FORMAT:
-                self._index, self._entries = state["index"], state["entries"]
-                self._store_name = state["store"]
-                self._store = pa.ipc.open_file(pa.memory_map(str(self.folder / self._store_name))).read_all()
-        except (OSError, ValueError, KeyError, pa.ArrowInvalid):
-            self._index, self._entries, self._store = {}, {}, None   # no cache (or an unreadable one): start again
+                self._index, self._flights, self._experiments = state["index"], state["flights"], state["experiments"]
+        except (OSError, ValueError, KeyError):
+            pass   # no cache (or an unreadable one): start again
         self._new_index: dict = {}
-        self._new_entries: dict = {}
-        self._new_blocks: list[pa.Table] = []
-        self._n_new = 0
+        self._new_flights: dict = {}
+        self._new_experiments: dict = {}
+        self.run_parts: list = []     # [flight key, rows] of every part this run added, in order
+        self.run_keys: list = []      # the key of every flight this run looked at (good or rejected), in order
+        self.n_uncached = 0           # accepted flights that could not be cached (their experiment is not either)
         self.hits = self.misses = 0
+        self.experiment_hits = 0
 
-    # ---------------------------------------------------------------------------------------------- lookup
-    def key(self, sha256: str, format: str | None, topic: str | None, origin) -> str:
-        o = None if origin is None else [float(v) for v in origin]
-        return hashlib.sha256(json.dumps([self._salt, sha256, format, topic, o]).encode()).hexdigest()
-
-    def expected_sha(self, path: Path) -> str | None:
-        """The digest ``path`` had in the last run, if its size and modification time are unchanged."""
-        st = path.stat()
+    # ------------------------------------------------------------------------------------------- file digests
+    def known_sha(self, path: Path) -> str | None:
+        """The sha256 ``path`` had when last hashed, if its stat says it is the same file, unchanged."""
         rec = self._index.get(str(path))
-        return rec[2] if rec and rec[0] == st.st_size and rec[1] == st.st_mtime_ns else None
-
-    def get(self, key: str) -> dict | None:
-        """The entry of ``key`` from the last run (a good flight or a rejected file), or None."""
-        e = self._entries.get(key)
-        if e is None or (e["status"] == "ok" and self._store is None):
+        if rec is None:
             return None
-        return e
+        st = os.stat(path)
+        if rec[:4] != [st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_ino]:
+            return None
+        self._new_index[str(path)] = rec
+        return rec[4]
 
-    # ------------------------------------------------------------------------------------------ this run
     def remember(self, path: Path, sha256: str) -> None:
-        st = path.stat()
-        self._new_index[str(path)] = [st.st_size, st.st_mtime_ns, sha256]
+        st = os.stat(path)
+        if max(st.st_mtime_ns, st.st_ctime_ns) < time.time_ns() - RACY_NS:   # else hashed again next time
+            self._new_index[str(path)] = [st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_ino, sha256]
 
-    def replay(self, key: str, entry: dict, path: Path):
-        """A cached entry as this run's: returns (meta, [tables]) or raises its FlightLogError."""
+    # ------------------------------------------------------------------------------------------------ flights
+    def flight_key(self, sha256: str, format: str | None, topic: str | None, origin, flight_id: str) -> str:
+        return _sha(self._salt, sha256, format, topic, None if origin is None else [float(v) for v in origin],
+                    flight_id)
+
+    def _part_ok(self, key: str, e: dict) -> bool:
+        if e.get("part") is None:
+            return True
+        try:
+            st = os.stat(self.part_path(key))
+        except OSError:
+            return False
+        return [st.st_size, st.st_mtime_ns] == e["part"]
+
+    def flight(self, key: str) -> dict | None:
+        """The entry of ``key`` from the last run (a good flight or a rejected file), or None."""
+        e = self._flights.get(key)
+        return e if e is not None and self._part_ok(key, e) else None
+
+    def part_path(self, key: str) -> str:
+        return f"{self._parts_s}/{key}.parquet"
+
+    def replay_flight(self, key: str, entry: dict, path: Path) -> FlightMeta:
+        """A cached flight as this run's: its meta (the caller adds its part), or raises its FlightLogError."""
         self.hits += 1
-        self._new_entries[key] = dict(entry)
+        self._new_flights[key] = entry
+        self.run_keys.append(key)
         if entry["status"] != "ok":
             err = FlightLogError(entry["message"].replace(_PATH, str(path)))
             err.format, err.n_raw_rows = entry.get("format"), entry.get("n_raw_rows")
             raise err
-        tab = self._store.slice(entry["offset"], entry["n"])
-        self._new_entries[key] = dict(self._new_entries[key], offset=self._n_new)
-        self._new_blocks.append(tab)
-        self._n_new += tab.num_rows
+        if entry["part"] is not None:
+            self.run_parts.append([key, entry["meta"]["n_samples"]])
         m = dict(entry["meta"])
         m["origin"] = None if m["origin"] is None else tuple(m["origin"])
         m["warnings"] = tuple(w.replace(_PATH, str(path)) for w in m["warnings"])
-        return FlightMeta(**m), [tab]
+        return FlightMeta(**m)
 
-    def recorder(self, inner) -> _Recorder:
-        return _Recorder(inner)
-
-    def put_ok(self, key: str, meta: FlightMeta, rec: _Recorder, path: Path) -> None:
+    def put_flight(self, key: str, meta: FlightMeta, part: str | None, path: Path) -> None:
+        """A flight read this run, with its part of this run's output (None: it has no samples)."""
         self.misses += 1
-        if rec.blocks is None:
-            return
+        self.run_keys.append(key)
         m = asdict(meta)
         m["warnings"] = [w.replace(str(path), _PATH) for w in meta.warnings]
         try:
-            json.dumps(m)
-        except TypeError:   # a meta the cache cannot store exactly: not cached
+            json.dumps(m, allow_nan=False)
+        except (TypeError, ValueError):   # a meta the cache cannot store exactly: not cached
+            self.n_uncached += 1
             return
-        n = sum(t.num_rows for t in rec.blocks)
-        self._new_entries[key] = {"status": "ok", "meta": m, "offset": self._n_new, "n": n}
-        self._new_blocks.extend(rec.blocks)
-        self._n_new += n
+        stat = None
+        if part is not None:
+            dst = self.part_path(key)
+            tmp = dst + ".tmp"
+            if os.path.lexists(tmp):
+                os.unlink(tmp)
+            try:
+                os.link(part, tmp)
+            except OSError:   # no hard links here: the cache keeps its own copy
+                import shutil
+
+                shutil.copyfile(part, tmp)
+            os.replace(tmp, dst)
+            st = os.stat(dst)
+            stat = [st.st_size, st.st_mtime_ns]
+            self.run_parts.append([key, meta.n_samples])
+        self._new_flights[key] = {"status": "ok", "meta": m, "part": stat}
 
     def put_error(self, key: str, err: FlightLogError, path: Path) -> None:
         self.misses += 1
-        self._new_entries[key] = {"status": "rejected", "message": str(err).replace(str(path), _PATH),
+        self.run_keys.append(key)
+        self._new_flights[key] = {"status": "rejected", "message": str(err).replace(str(path), _PATH),
                                   "format": getattr(err, "format", None), "n_raw_rows": getattr(err, "n_raw_rows", None)}
 
+    # -------------------------------------------------------------------------------------------- experiments
+    def experiment_key(self, exp, shas: list[str], base: Path | None) -> str:
+        h = self._exp_hash.copy()
+        h.update("\0".join([repr(exp), str(base), *shas]).encode())
+        return h.hexdigest()
+
+    def experiment(self, key: str) -> dict | None:
+        """The entry of ``key`` from the last run, if all its flights' entries and parts are still there."""
+        e = self._experiments.get(key)
+        if e is None:
+            return None
+        for fk in e["flight_keys"]:
+            f = self._flights.get(fk)
+            if f is None or not self._part_ok(fk, f):
+                return None
+        return e
+
+    def replay_experiment(self, key: str, entry: dict) -> None:
+        """An experiment as this run's (its flights' entries carried over; the caller adds its outputs)."""
+        self._new_experiments[key] = entry
+        self.experiment_hits += 1
+        for fk in entry["flight_keys"]:
+            self._new_flights[fk] = self._flights[fk]
+        self.hits += len(entry["flight_keys"])
+        self.run_parts.extend(entry["parts"])
+
+    def put_experiment(self, key: str, entry: dict) -> None:
+        self._new_experiments[key] = entry
+
     def save(self) -> None:
-        """Write this run's flights as the cache. The store gets a new name and ``entries.json`` (replaced
-        atomically) names it, so a crash at any point leaves the previous cache or this one, never a mix."""
-        name = f"flights-{hashlib.sha256(os.urandom(16)).hexdigest()[:16]}.arrow"
-        with atomic_path(self.folder / name, ".arrow") as tmp:
-            schema = self._new_blocks[0].schema if self._new_blocks else pa.schema([])
-            with pa.OSFile(str(tmp), "wb") as fh, pa.ipc.new_file(fh, schema) as w:
-                for t in self._new_blocks:
-                    w.write_table(t)
-        with atomic_path(self.folder / "entries.json", ".json") as tmp:
-            tmp.write_text(json.dumps({"format": _FORMAT, "store": name, "index": self._new_index,
-                                       "entries": self._new_entries}))
-        self._store = None
-        self._new_blocks = []
-        for p in self.folder.glob("flights-*.arrow"):   # earlier stores (and any a crash left behind)
-            if p.name != name:
-                p.unlink(missing_ok=True)
+        """Write this run's entries as the cache (atomically: the previous state, or this one) and delete the
+        parts no entry names."""
+        with atomic_path(self.folder / "entries.json", ".json") as tmp, _no_gc():
+            tmp.write_text(json.dumps({"format": _FORMAT, "index": self._new_index, "flights": self._new_flights,
+                                       "experiments": self._new_experiments}))
+        keep = {f"{k}.parquet" for k, e in self._new_flights.items() if e.get("part") is not None}
+        with os.scandir(self.parts) as it:
+            for d in it:
+                if d.name not in keep:
+                    Path(d.path).unlink(missing_ok=True)

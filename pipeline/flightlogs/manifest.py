@@ -4,6 +4,7 @@ A manifest is untrusted input: it is parsed with ``yaml.safe_load`` and every fi
 experiment folder (after resolving symlinks)."""
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -186,8 +187,24 @@ def load_manifest(path: str | Path, experiment_id: str | None = None) -> Experim
                       depot=depot, targets=tuple(targets), pilot_allocation=alloc, synthetic=synthetic)
 
 
-def _is_log(p: Path) -> bool:
-    return p.is_file() and not p.name.startswith(".") and p.suffix.lower() in LOG_SUFFIXES
+def _is_log(e: os.DirEntry) -> bool:
+    return not e.name.startswith(".") and os.path.splitext(e.name)[1].lower() in LOG_SUFFIXES and e.is_file()
+
+
+def _entries(d: Path) -> list[os.DirEntry]:
+    with os.scandir(d) as it:
+        return sorted(it, key=lambda e: e.name)
+
+
+def _walk_logs(d: Path, real: Path, rel: str = ""):
+    """(path relative to the walk's top, resolved path) of every log under ``d``, in ``sorted(d.rglob("*"))``
+    order (pre-order, names sorted; symlinked folders are not entered, as rglob does), with one ``realpath`` per
+    symlink instead of one per file (``real`` is ``d`` resolved)."""
+    for e in _entries(d):
+        if _is_log(e):
+            yield rel + e.name, (d / e.name).resolve() if e.is_symlink() else real / e.name
+        if e.is_dir(follow_symlinks=False):
+            yield from _walk_logs(d / e.name, real / e.name, f"{rel}{e.name}/")
 
 
 def discover_experiments(root: str | Path, prefix: str = "") -> list[Experiment | tuple[str, Path, Exception]]:
@@ -197,21 +214,24 @@ def discover_experiments(root: str | Path, prefix: str = "") -> list[Experiment 
     out: list = []
     if not root.is_dir():
         return out
-    for p in sorted(root.iterdir()):
-        if _is_log(p):
-            eid = f"{prefix}{p.stem}"
-            out.append(Experiment(eid, root, (FlightEntry(p.resolve(), p.name, 1),)))
-    for d in sorted(x for x in root.iterdir() if x.is_dir() and not x.name.startswith(".")):
+    entries, real = _entries(root), root.resolve()
+    for e in entries:
+        if _is_log(e):
+            p = root / e.name
+            out.append(Experiment(f"{prefix}{Path(e.name).stem}", root,
+                                  (FlightEntry(p.resolve() if e.is_symlink() else real / e.name, e.name, 1),)))
+    for e in entries:
+        if e.name.startswith(".") or not e.is_dir():
+            continue
+        d = root / e.name
         man = d / "manifest.yaml"
         if man.is_file():
             try:
                 out.append(load_manifest(man, experiment_id=f"{prefix}{d.name}"))
-            except ManifestError as e:
-                out.append((f"{prefix}{d.name}", man, e))
+            except ManifestError as err:
+                out.append((f"{prefix}{d.name}", man, err))
         else:
-            for p in sorted(d.rglob("*")):
-                if _is_log(p):
-                    rel = p.relative_to(d)
-                    eid = f"{prefix}{d.name}/{rel.with_suffix('').as_posix()}"
-                    out.append(Experiment(eid, d, (FlightEntry(p.resolve(), rel.as_posix(), 1),)))
+            for rel, path in _walk_logs(d, d.resolve()):
+                eid = f"{prefix}{d.name}/{os.path.splitext(rel)[0]}"
+                out.append(Experiment(eid, d, (FlightEntry(path, rel, 1),)))
     return out

@@ -42,6 +42,8 @@ class VisitInput:
     block by block never needs its samples frame: 26 bytes a valid sample (a 10 M-sample flight: ~265 MB),
     assembled into contiguous arrays one block at a time (``arrays``)."""
 
+    COLUMNS = ("t", "x", "y", "vx", "vy", "valid")   # the samples columns ``add`` reads
+
     def __init__(self, v_dwell: float):
         self.v_dwell = float(v_dwell)
         self._parts: list[tuple[np.ndarray, ...]] = []

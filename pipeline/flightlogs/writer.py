@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
+import tempfile
+from glob import escape as glob_escape
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -16,7 +19,7 @@ from pipeline.flightlogs.core import FlightMeta
 from pipeline.io import atomic_path
 from pipeline.schemas import schema, validate
 
-__all__ = ["SamplesWriter", "write_flight", "write_blocks", "ROW_GROUP"]
+__all__ = ["SamplesWriter", "SamplesParts", "write_flight", "write_blocks", "link_or_copy", "ROW_GROUP"]
 
 ROW_GROUP = 1 << 20
 
@@ -58,7 +61,6 @@ class SamplesWriter:
     def __enter__(self) -> "SamplesWriter":
         self._tmp = self._stack.enter_context(atomic_path(self.path, ".parquet"))
         self._writer = self._parquet_writer(self._tmp)
-        self._pool = self._stack.enter_context(ThreadPoolExecutor(max_workers=1))
         return self
 
     def _parquet_writer(self, path: Path) -> pq.ParquetWriter:
@@ -94,11 +96,16 @@ class SamplesWriter:
         self._pending = [buf] if keep else []
         self._n_pending = keep
 
-    def _flush(self, n: int) -> None:
+    def _flush(self, n: int, last: bool = False) -> None:
         buf = pa.concat_tables(self._pending) if len(self._pending) > 1 else self._pending[0]
         part, rest = buf.slice(0, n), buf.slice(n)
         self._wait()
-        self._inflight = self._pool.submit(self._writer.write_table, part, row_group_size=n)
+        if last:   # nothing to overlap with: written here (a flight of one row group never starts the thread)
+            self._writer.write_table(part, row_group_size=n)
+        else:
+            if self._pool is None:
+                self._pool = self._stack.enter_context(ThreadPoolExecutor(max_workers=1))
+            self._inflight = self._pool.submit(self._writer.write_table, part, row_group_size=n)
         self._encoded += part.num_rows
         self._pending = [rest] if rest.num_rows else []
         self._n_pending = rest.num_rows
@@ -130,7 +137,7 @@ class SamplesWriter:
         if exc[0] is None:
             try:
                 if self._n_pending:
-                    self._flush(self._n_pending)
+                    self._flush(self._n_pending, last=True)
                 self._wait()
                 if self._encoded == 0:  # an empty table still has a valid footer and schema
                     self._writer.write_table(self.schema.empty_table())
@@ -153,6 +160,84 @@ class SamplesWriter:
             pass  # the caller's error is the one to raise
         with contextlib.suppress(Exception):
             self._writer.close()
+
+
+def link_or_copy(src: str | Path, dst: str | Path) -> None:
+    """``dst`` as a hard link to ``src`` (no bytes copied), or a copy where links are impossible (another file
+    system, a file system without them)."""
+    try:
+        os.link(src, dst)
+    except OSError:
+        shutil.copyfile(src, dst)
+
+
+class SamplesParts:
+    """The partitioned ``samples`` table the ``ingest`` stage writes: a folder of ``part-NNNNNN.parquet``, one per
+    accepted flight in ingest order (each a :class:`SamplesWriter` file; a folder without flights holds one
+    empty part, so the schema is always there). Read with ``pipeline.io.read_table``.
+
+    Atomic as a whole: parts go to a temporary folder next to ``path`` that replaces ``path`` at a clean exit and
+    is removed on an error; a killed run leaves ``path`` as it was (or, killed between the two renames, absent:
+    DVC re-runs the stage) and its temporary folders, which the next run removes. A part is either written
+    (:meth:`flight`) or taken whole from an earlier run's bytes (:meth:`add_part`, e.g. the ingest cache's copy):
+    parts are per flight so an unchanged flight is linked, never re-encoded."""
+
+    def __init__(self, path: str | Path, row_group: int = ROW_GROUP):
+        self.path = Path(path)
+        self.row_group = row_group
+        self.parts: list[str] = []   # this run's part files (in the temporary folder until the exit)
+        self.n_rows = 0
+        self._tmp: str | None = None
+
+    def __enter__(self) -> "SamplesParts":
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._tmp = tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".tmpdir", dir=self.path.parent)
+        return self
+
+    def _next(self) -> str:
+        return f"{self._tmp}/part-{len(self.parts):06d}.parquet"
+
+    @contextlib.contextmanager
+    def flight(self):
+        """A :class:`SamplesWriter` for the next flight's part (mark/write/rollback as ``write_flight`` needs).
+        The part is kept when the block ends normally with rows, else removed; an error propagates."""
+        p = self._next()
+        with SamplesWriter(p, self.row_group) as w:
+            yield w
+        if w.n_rows:
+            self.parts.append(p)
+            self.n_rows += w.n_rows
+        else:
+            os.unlink(p)
+
+    def add_part(self, src: str | Path, n_rows: int) -> None:
+        """An existing part file (a flight's samples as :meth:`flight` wrote them) as the next part."""
+        p = self._next()
+        link_or_copy(src, p)
+        self.parts.append(p)
+        self.n_rows += n_rows
+
+    def __exit__(self, *exc):
+        if exc[0] is not None:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            return False
+        try:
+            if not self.parts:
+                with SamplesWriter(self._next(), self.row_group):
+                    pass
+            old = None
+            if self.path.exists() or self.path.is_symlink():
+                old = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".old", dir=self.path.parent))
+                os.replace(self.path, old / "x")
+            os.replace(self._tmp, self.path)
+        except BaseException:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            raise
+        self.parts = [str(self.path / os.path.basename(p)) for p in self.parts]
+        for stale in self.path.parent.glob(f".{glob_escape(self.path.name)}.*"):  # this run's old copy, and
+            if stale.suffix in (".tmpdir", ".old"):                               # a killed run's leftovers
+                shutil.rmtree(stale, ignore_errors=True)
+        return False
 
 
 def write_flight(sink, path: str | Path, flight_id: str, format: str | None = None, observer=None,

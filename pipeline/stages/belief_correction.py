@@ -1,7 +1,7 @@
 """Stage `belief_correction`: HMM belief correction of the real-flight motion letters (DESIGN §5.6).
 
 Reads  data/symbols/segments_real.parquet (lettered real windows), models/gng/real.npz (the real alphabet),
-       data/flights/{flights,samples}.parquet
+       data/flights/flights.parquet, data/flights/samples/ (partitioned)
 Writes data/eval/belief.parquet (per scored window: observed, prior, forecast, corrected letters),
        reports/eval/belief.json (headline, per experiment, the online-update ablation; its headline letter
        errors reach `dvc metrics show` through reports/metrics/real.json), reports/figures/fig19..22
@@ -28,17 +28,12 @@ from pipeline.evaluation.belief_correction import (
 from pipeline.evaluation.path_prediction import letter_prototypes, predict_path
 from pipeline.io import read_table, write_json, write_table
 from pipeline.reports import real_figures as F
-from pipeline.stages.common import setup
+from pipeline.stages.common import setup, stage_io
 from pipeline.symbols.features import REAL_FEATURES
 from pipeline.symbols.gng import load_gng
 
-LETTERS, MODEL = "data/symbols/segments_real.parquet", "models/gng/real.npz"
-FLIGHTS, SAMPLES = "data/flights/flights.parquet", "data/flights/samples.parquet"
-TABLE, DETAILS = "data/eval/belief.parquet", "reports/eval/belief.json"
-FIG = {"transitions": "reports/figures/fig19_velocity_transitions.png",
-       "errors": "reports/figures/fig20_belief_errors.png",
-       "trajectory": "reports/figures/fig21_belief_trajectory.png",
-       "labels": "reports/figures/fig22_belief_labels.png"}
+FIG = {"transitions": "fig19_velocity_transitions.png", "errors": "fig20_belief_errors.png",   # file names of
+       "trajectory": "fig21_belief_trajectory.png", "labels": "fig22_belief_labels.png"}     # dvc.yaml's outs
 
 
 def _pooled(summary: pl.DataFrame, col: str) -> float | None:
@@ -53,9 +48,12 @@ def _rate(df: pl.DataFrame, col: str) -> float | None:
 
 def main() -> None:
     cfg = setup("belief_correction", ("belief_correction",)).belief_correction
-    flights = read_table(FLIGHTS, "flights").filter(pl.col("status") == "ok")
-    model = load_gng(MODEL)
-    seg = (read_table(LETTERS, "segments").drop_nulls("letter")
+    io = stage_io("belief_correction")
+    fig = {k: io.out(v) for k, v in FIG.items()}
+    TABLE, DETAILS = io.out("belief.parquet"), io.out("belief.json")
+    flights = read_table(io.dep("flights.parquet"), "flights").filter(pl.col("status") == "ok")
+    model = load_gng(io.dep("gng/real.npz"))
+    seg = (read_table(io.dep("segments_real.parquet"), "segments").drop_nulls("letter")
            .join(flights.select(pl.col("flight_id").alias("mission_or_flight_id"), "experiment_id"),
                  on="mission_or_flight_id", how="inner"))
     fitted = hasattr(model, "cluster_centers_")
@@ -64,14 +62,14 @@ def main() -> None:
         write_json({"headline": {"n_experiments": 0, "n_windows": 0}, "protocol": cfg.protocol,
                     "online_update": cfg.online_update, "order": [], "experiments": [],
                     "ablation_online_update": []}, DETAILS)
-        for key, p in FIG.items():
+        for key, p in fig.items():
             F.note_figure(p, f"{key}: no real flights with letters")
         logging.warning("no lettered real windows: nothing to correct")
         return
     order = chronological_order(flights)
     Z = model.to_model_space(seg.select(REAL_FEATURES).to_numpy())
     centers = model.cluster_centers_
-    samples = read_table(SAMPLES, "samples")
+    samples = read_table(io.dep("flights/samples"), "samples")
     table = evaluate_experiments(seg, Z, centers, order, cfg, samples)
     write_table(table, TABLE, "belief")
     summary = experiment_summary(table)
@@ -88,25 +86,25 @@ def main() -> None:
                 "corrected_error_ablation": _pooled(ablation, "corrected_error")}
     write_json({"headline": headline, "protocol": cfg.protocol, "online_update": cfg.online_update, "order": order,
                 "experiments": summary.to_dicts(), "ablation_online_update": ablation.to_dicts()}, DETAILS)
-    _figures(seg, table, model, samples)
+    _figures(seg, table, model, samples, fig)
     logging.info("belief correction over %d experiments: prior error %s, forecast %s, corrected %s",
                  summary.height, headline["prior_error"], headline["forecast_error"], headline["corrected_error"])
 
 
-def _figures(seg: pl.DataFrame, table: pl.DataFrame, model, samples: pl.DataFrame) -> None:
+def _figures(seg: pl.DataFrame, table: pl.DataFrame, model, samples: pl.DataFrame, fig: dict) -> None:
     protos = letter_prototypes(model)
     k = len(protos)
     seqs = [s["letter"].to_numpy() for s in sequences(seg)]          # runs of consecutive windows
     F.transitions_figure(transition_matrix(transition_counts(seqs, k), 1e-9), protos, seg.height,
-                         FIG["transitions"])
+                         fig["transitions"])
     # the flight shown: the most windows (ties: first id), its experiment for the label strips
     counts = table.group_by("flight_id").len().sort(["len", "flight_id"], descending=[True, False])
     fid = counts["flight_id"][0]
     exp = table.filter(pl.col("flight_id") == fid)["experiment_id"][0]
-    F.label_errors_figure(table, fid, FIG["errors"])
-    F.labels_figure(table, exp, FIG["labels"], k)
+    F.label_errors_figure(table, fid, fig["errors"])
+    F.labels_figure(table, exp, fig["labels"], k)
     path = predict_path(samples.filter(pl.col("flight_id") == fid), table.filter(pl.col("flight_id") == fid), protos, "forecast")
-    F.trajectory_figure(path, table, fid, FIG["trajectory"])
+    F.trajectory_figure(path, table, fid, fig["trajectory"])
 
 
 if __name__ == "__main__":

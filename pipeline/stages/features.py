@@ -3,7 +3,7 @@ real flights. Two stages so that a dropped-in flight log re-runs only the flight
 
     python -m pipeline.stages.features sim    # data/demos/trajectories.parquet, data/scenarios/{missions,obstacles}
                                               #   -> data/features/sim.parquet
-    python -m pipeline.stages.features real   # data/flights/{samples,flights}.parquet (absent or empty -> an
+    python -m pipeline.stages.features real   # data/flights/samples/, flights.parquet (absent or empty -> an
                                               #   empty table) -> data/features/real.parquet
 """
 from __future__ import annotations
@@ -34,7 +34,7 @@ def main(source: str = "sim") -> None:
         logging.info("sim: %d windows of %d missions", sim.height, sim["mission_or_flight_id"].n_unique())
         return
     cfg = setup("features_real", ("features",)).features
-    samples = _optional(io.dep("samples.parquet"), "samples")
+    samples = _optional(io.dep("flights/samples"), "samples")
     flights = _optional(io.dep("flights.parquet"), "flights")
     if flights is not None:  # rejected files have no samples; keep the accepted ones' uav ids
         flights = flights.filter(pl.col("status") == "ok")

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from pipeline.errors import PipelineError, printable
-from pipeline.flightlogs.ingest import TABLES, run_ingest
+from pipeline.flightlogs.ingest import output_paths, run_ingest
 from pipeline.stages.common import progress_disabled, setup, stage_io
 
 
@@ -18,7 +18,7 @@ def main() -> None:
     sources = [(io.dep("raw/flights"), "")] + \
         ([(io.dep("interim/pilot_sim"), "pilot_sim/")] if cfg.include_pilot_sim else [])
     try:
-        res = run_ingest(sources, {n: io.out(f"flights/{n}.parquet") for n in TABLES}, io.out("ingest.json"), cfg,
+        res = run_ingest(sources, {n: io.out(f"flights/{p.name}") for n, p in output_paths("").items()}, io.out("ingest.json"), cfg,
                          base=Path.cwd(), progress=not progress_disabled())
     except PipelineError as e:  # only with ingest.strict: true
         logging.error("ingest.strict is true and a file was rejected: %s", printable(e))

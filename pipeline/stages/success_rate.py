@@ -2,7 +2,7 @@
 the mission-division, route, motion and completion levels; an unseen layout per experiment; local path
 prediction from the motion primitives (DESIGN §5.6).
 
-Reads  data/flights/{flights,exp_targets,pilot_plans,samples}.parquet, data/eval/belief.parquet,
+Reads  data/flights/{flights,exp_targets,pilot_plans}.parquet, data/flights/samples/ (partitioned), data/eval/belief.parquet,
        reports/eval/belief.json (its headline letter errors go into the metrics row),
        models/gng/real.npz, models/worldmodel, data/scenarios/{missions,targets}.parquet (the model frame)
 Writes data/eval/success.parquet (one row per experiment), reports/metrics/real.json (the `dvc metrics` row),
@@ -32,29 +32,28 @@ from pipeline.inference import Planner
 from pipeline.io import read_table, write_json, write_table
 from pipeline.reports import real_figures as F
 from pipeline.schemas import polars_schema
-from pipeline.stages.common import setup
+from pipeline.stages.common import setup, stage_io
 from pipeline.symbols.gng import load_gng
 from pipeline.worldmodel import WorldModel
 
-FL = "data/flights/{}.parquet"
-TABLE, METRICS, DETAILS = "data/eval/success.parquet", "reports/metrics/real.json", "reports/eval/real.json"
-BELIEF = "reports/eval/belief.json"
-FIG = {"layout": "reports/figures/fig23_unseen_layout.png", "paths": "reports/figures/fig24_path_prediction.png",
-       "success": "reports/figures/fig25_success_rates.png"}
+FIG = {"layout": "fig23_unseen_layout.png", "paths": "fig24_path_prediction.png",   # file names of dvc.yaml's outs
+       "success": "fig25_success_rates.png"}
 LEVELS = ("division", "route", "motion", "completion")
 
 
 def main() -> None:
     p = setup("success_rate", ("success_rate", "planner", "simulation"))
     cfg = p.success_rate
-    flights = read_table(FL.format("flights"), "flights").filter(pl.col("status") == "ok")
-    exp_targets = read_table(FL.format("exp_targets"), "exp_targets")
-    pilots = read_table(FL.format("pilot_plans"), "pilot_plans")
-    belief = read_table("data/eval/belief.parquet", "belief")
-    samples = read_table(FL.format("samples"), "samples")
-    missions = read_table("data/scenarios/missions.parquet", "missions").filter(pl.col("split") == "train")
-    frame = model_frame(missions, read_table("data/scenarios/targets.parquet", "targets"))
-    planner = Planner(WorldModel.load("models/worldmodel"), p.planner)
+    io = stage_io("success_rate")
+    fig = {k: io.out(v) for k, v in FIG.items()}
+    flights = read_table(io.dep("flights.parquet"), "flights").filter(pl.col("status") == "ok")
+    exp_targets = read_table(io.dep("exp_targets.parquet"), "exp_targets")
+    pilots = read_table(io.dep("pilot_plans.parquet"), "pilot_plans")
+    belief = read_table(io.dep("belief.parquet"), "belief")
+    samples = read_table(io.dep("flights/samples"), "samples")
+    missions = read_table(io.dep("missions.parquet"), "missions").filter(pl.col("split") == "train")
+    frame = model_frame(missions, read_table(io.dep("targets.parquet"), "targets"))
+    planner = Planner(WorldModel.load(io.dep("models/worldmodel")), p.planner)
     fc = dataclasses.replace(p.planner.filter, kind=cfg.filter)
     rows, layouts = [], []
     for i, exp in enumerate(sorted(flights["experiment_id"].unique().to_list())):
@@ -88,15 +87,15 @@ def main() -> None:
                      "n_uavs_planned": sum(1 for r in d.routes if r), "makespan_s": res.makespan})
         layouts.append((exp, inst, moved, du.routes))
     table = _table(rows)
-    write_table(table, TABLE, "success")
-    paths, scores = _paths(samples, belief)
-    belief_head = json.loads(Path(BELIEF).read_text())["headline"]
+    write_table(table, io.out("success.parquet"), "success")
+    paths, scores = _paths(samples, belief, io.dep("gng/real.npz"))
+    belief_head = json.loads(io.dep("belief.json").read_text())["headline"]
     head = _headline(table, scores)
-    write_json(_metrics(head, belief_head), METRICS)
+    write_json(_metrics(head, belief_head), io.out("metrics/real.json"))
     write_json({"headline": head, "experiments": table.to_dicts(), "paths": scores, "frame": {
         "depot": frame.depot.tolist(), "r_median": frame.r_median, "r_max": frame.r_max,
-        "scale_rule": cfg.scale_rule}}, DETAILS)
-    _figures(table, layouts, paths, scores, cfg)
+        "scale_rule": cfg.scale_rule}}, io.out("eval/real.json"))
+    _figures(table, layouts, paths, scores, cfg, fig)
     logging.info("success rates: %s", {k: _mean(table, k) for k in LEVELS})
 
 
@@ -116,10 +115,10 @@ def _depot(exp_targets: pl.DataFrame, flights: pl.DataFrame, samples: pl.DataFra
     return first.select("x", "y").to_numpy()[0] if first.height else None
 
 
-def _paths(samples: pl.DataFrame, belief: pl.DataFrame) -> tuple[dict, dict]:
+def _paths(samples: pl.DataFrame, belief: pl.DataFrame, gng: Path) -> tuple[dict, dict]:
     """Local path prediction of every flight with lettered windows (forecast letters; constant-velocity
     anchor)."""
-    model = load_gng("models/gng/real.npz")
+    model = load_gng(gng)
     if not hasattr(model, "cluster_centers_") or belief.height == 0:
         return {}, {}
     protos = letter_prototypes(model)
@@ -163,22 +162,22 @@ def _metrics(head: dict, belief: dict) -> dict:
             "path_rmse_m": head["path_rmse_m"], "path_cv_m": head["path_rmse_cv_m"]}
 
 
-def _figures(table, layouts, paths, scores, config) -> None:
+def _figures(table, layouts, paths, scores, config, fig: dict) -> None:
     if layouts:
         exp, inst, moved, routes = layouts[0]
         F.layout_figure(inst.depot, inst.targets, moved.targets, routes,
                         f"{exp}: targets rotated {config.rotation_deg:g}°, radius ×{config.radial_scale:g} (model frame)",
-                        FIG["layout"])
+                        fig["layout"])
     else:
-        F.note_figure(FIG["layout"], "no experiment with targets")
+        F.note_figure(fig["layout"], "no experiment with targets")
     if paths:
-        F.path_figure(paths, scores, FIG["paths"])
+        F.path_figure(paths, scores, fig["paths"])
     else:
-        F.note_figure(FIG["paths"], "no lettered real flights")
+        F.note_figure(fig["paths"], "no lettered real flights")
     if table.height:
-        F.success_figure(table, FIG["success"])
+        F.success_figure(table, fig["success"])
     else:
-        F.note_figure(FIG["success"], "no real experiments")
+        F.note_figure(fig["success"], "no real experiments")
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@ empty outputs; lettered flights of two experiments give one scored row per windo
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import polars as pl
@@ -12,6 +13,7 @@ import yaml
 from pipeline.io import read_table, write_table
 from pipeline.symbols.features import empty_segments
 from pipeline.symbols.gng import GNGConfig, fit_letters, save_gng
+from tests.flightlogs.tables import write_parts
 
 PARAMS = {"belief_correction": {"alpha": 0.5, "protocol": "loeo", "online_update": False, "cov_shrink": 5.0,
                                 "cov_reg": 0.001}}
@@ -78,7 +80,7 @@ def test_two_experiments_are_scored_each_with_the_others_statistics(workdir):
     save_gng(model, "models/gng/real.npz", feature_names=("v", "v_z", "psi_dot"))
     write_table(lettered, "data/symbols/segments_real.parquet", "segments")
     write_table(_flights(ids), "data/flights/flights.parquet", "flights")
-    write_table(pl.concat([_samples(f) for f in ids]), "data/flights/samples.parquet", "samples")
+    write_parts(pl.concat([_samples(f) for f in ids]), Path("data/flights/samples"))
     _run()
     table = read_table("data/eval/belief.parquet", "belief")
     assert table.height == 60 and (table.filter(pl.col("window") == 0)["prior"] == -1).all()

@@ -16,6 +16,7 @@ from pipeline.flightlogs.manifest import discover_experiments, load_manifest
 from pipeline.flightlogs.visits import cluster_dwells, dwell_points, radius_visits
 from pipeline.io import read_table, write_table
 from tests.flightlogs import writers as W
+from tests.flightlogs.tables import output_bytes, write_parts
 
 TARGETS = np.array([[3.0, 0.0], [0.0, 4.0], [-3.0, -2.0]])
 
@@ -250,8 +251,7 @@ def test_run_ingest_streams_flights_to_the_writer_with_the_in_memory_result(tmp_
     """run_ingest writes each flight's samples as it is read (one flight in memory); its five tables are the in-memory
     ingest's, byte for byte: manifest targets in the local frame, dwell-clustered targets, geodetic targets that wait
     for the origin of a later flight (the first one is unreadable), and geodetic targets no flight can place."""
-    from pipeline.flightlogs.ingest import TABLES, run_ingest
-    from pipeline.flightlogs.writer import SamplesWriter
+    from pipeline.flightlogs.ingest import TABLES, output_paths, run_ingest
 
     root = tmp_path / "flights"
     _experiment(root / "exp1")
@@ -271,16 +271,15 @@ def test_run_ingest_streams_flights_to_the_writer_with_the_in_memory_result(tmp_
     mem = ingest_experiments(exps, IngestConfig(), base=tmp_path)
     ref = tmp_path / "ref"
     ref.mkdir()
-    with SamplesWriter(ref / "samples.parquet") as w:
-        w.write(mem.tables["samples"])
+    write_parts(mem.tables["samples"], ref / "samples")
     others = [n for n in TABLES if n != "samples"]
     for name in others:
         write_table(mem.tables[name], ref / f"{name}.parquet", name)
     out = tmp_path / "out"
-    res = run_ingest([(root, "")], {n: out / f"{n}.parquet" for n in TABLES}, out / "ingest.json", IngestConfig(),
-                     base=tmp_path)
+    res = run_ingest([(root, "")], output_paths(out), out / "ingest.json", IngestConfig(), base=tmp_path)
     assert res.tables["samples"].height == 0 and res.n_samples == mem.n_samples > 0
-    for name in TABLES:
+    assert output_bytes(out / "samples") == output_bytes(ref / "samples")   # one part per accepted flight
+    for name in others:
         assert (out / f"{name}.parquet").read_bytes() == (ref / f"{name}.parquet").read_bytes(), name
     v = res.tables["visits"]
     assert v.filter(pl.col("experiment_id") == "exp3")["target_id"].to_list() == [1]   # placed by b.csv's origin
@@ -292,7 +291,7 @@ def test_a_flight_rejected_after_its_first_blocks_leaves_no_rows(tmp_path):
     """A bad cell past the first 100k-row block: the blocks already canonicalised are dropped with the flight
     (nothing of it in samples or visits), the experiment's other flight is ingested whole."""
     from pipeline.flightlogs.blocks import BLOCK_ROWS
-    from pipeline.flightlogs.ingest import TABLES, run_ingest
+    from pipeline.flightlogs.ingest import output_paths, run_ingest
 
     root = tmp_path / "flights"
     exp = _experiment(root / "exp1")
@@ -308,18 +307,15 @@ def test_a_flight_rejected_after_its_first_blocks_leaves_no_rows(tmp_path):
     man["flights"].append({"file": "uav3.csv", "uav": 3})
     (exp / "manifest.yaml").write_text(yaml.safe_dump(man))
     out = tmp_path / "out"
-    res = run_ingest([(root, "")], {n: out / f"{n}.parquet" for n in TABLES}, out / "ingest.json", IngestConfig(),
-                     base=tmp_path)
+    res = run_ingest([(root, "")], output_paths(out), out / "ingest.json", IngestConfig(), base=tmp_path)
     bad = next(r for r in res.report if r.file.endswith("uav3.csv"))
     assert bad.status == "rejected" and f"line {row + 1}, column 'latitude'" in bad.reason
-    s = read_table(out / "samples.parquet", "samples")
+    s = read_table(out / "samples", "samples")
     assert sorted(s["flight_id"].unique().to_list()) == ["exp1/uav1.csv", "exp1/uav2.csv"]
     good = ingest_experiments(discover_experiments(root), IngestConfig(), base=tmp_path)
     assert s.equals(good.tables["samples"])
-    from pipeline.flightlogs.writer import SamplesWriter
-    with SamplesWriter(tmp_path / "good.parquet") as w:   # the bytes of never having written the bad flight
-        w.write(good.tables["samples"])
-    assert (out / "samples.parquet").read_bytes() == (tmp_path / "good.parquet").read_bytes()
+    write_parts(good.tables["samples"], tmp_path / "good")   # the bytes of never having written the bad flight
+    assert output_bytes(out / "samples") == output_bytes(tmp_path / "good")
     assert "exp1/uav3.csv" not in read_table(out / "visits.parquet", "visits")["flight_id"].to_list()
 
 
