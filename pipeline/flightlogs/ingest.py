@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import json
 import logging
@@ -126,13 +127,19 @@ class IngestResult:
         return sum(r.status != "ok" for r in self.report)
 
 
-def _display(path: Path, base: Path | None) -> str:
+def _display(path: Path, base: Path | None, resolved: bool = False) -> str:
+    """``path`` relative to ``base`` (both resolved; ``resolved``: ``path`` already is, as a ``FlightEntry``'s)."""
     if base is not None:
         try:
-            return path.resolve().relative_to(base.resolve()).as_posix()
+            return (path if resolved else path.resolve()).relative_to(_resolved(base)).as_posix()
         except ValueError:
             pass
     return str(path)
+
+
+@functools.lru_cache(maxsize=8)
+def _resolved(base: Path) -> Path:
+    return base.resolve()
 
 
 def _reject_manifest(eid: str, man: Path, err: Exception, base, strict: bool) -> FileReport:
@@ -205,7 +212,7 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
 
     for fe in exp.flights:
         fid = f"{exp.experiment_id}/{fe.name}"
-        rec = FileReport(file=_display(fe.path, base), experiment_id=exp.experiment_id, flight_id=fid)
+        rec = FileReport(file=_display(fe.path, base, resolved=True), experiment_id=exp.experiment_id, flight_id=fid)
         report.append(rec)
         row = {"flight_id": fid, "experiment_id": exp.experiment_id, "uav_id": fe.uav_id, "file": rec.file,
                "sha256": None, "format": None, "n_samples": 0, "duration_s": None, "t0_utc": None,

@@ -109,7 +109,10 @@ class IngestCache:
         rec = self._index.get(str(path))
         if rec is None:
             return None
-        st = os.stat(path)
+        try:
+            st = os.stat(path)
+        except OSError:   # gone since it was listed: reading it gives the error
+            return None
         if rec[:4] != [st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_ino]:
             return None
         self._new_index[str(path)] = rec

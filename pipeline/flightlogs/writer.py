@@ -39,8 +39,9 @@ class SamplesWriter:
     byte for byte the file the kept rows alone would give (a slow path for a flight rejected after its first
     ``row_group`` rows; a file rejected in its first block never reaches it)."""
 
-    def __init__(self, path: str | Path, row_group: int = ROW_GROUP):
+    def __init__(self, path: str | Path, row_group: int = ROW_GROUP, atomic: bool = True):
         self.path = Path(path)
+        self.atomic = atomic   # False: written in place (removed on an error) -- inside a folder that is atomic
         self.schema = schema("samples")
         self.row_group = row_group
         self._stack = contextlib.ExitStack()
@@ -59,7 +60,8 @@ class SamplesWriter:
         return self._encoded + self._n_pending - sum(b - a for a, b in self._dropped)
 
     def __enter__(self) -> "SamplesWriter":
-        self._tmp = self._stack.enter_context(atomic_path(self.path, ".parquet"))
+        self._tmp = self._stack.enter_context(atomic_path(self.path, ".parquet") if self.atomic
+                                              else _removed_on_error(self.path))
         self._writer = self._parquet_writer(self._tmp)
         return self
 
@@ -120,7 +122,7 @@ class SamplesWriter:
         spec = self._tmp.with_name(self._tmp.name + ".spec")
         os.replace(self._tmp, spec)
         try:
-            with SamplesWriter(self._tmp, self.row_group) as w:
+            with SamplesWriter(self._tmp, self.row_group, atomic=self.atomic) as w:
                 pos = 0
                 for batch in pq.ParquetFile(spec).iter_batches(batch_size=self.row_group):
                     idx = np.arange(pos, pos + batch.num_rows)
@@ -160,6 +162,15 @@ class SamplesWriter:
             pass  # the caller's error is the one to raise
         with contextlib.suppress(Exception):
             self._writer.close()
+
+
+@contextlib.contextmanager
+def _removed_on_error(path: Path):
+    try:
+        yield path
+    except BaseException:
+        path.unlink(missing_ok=True)
+        raise
 
 
 def link_or_copy(src: str | Path, dst: str | Path) -> None:
@@ -202,7 +213,7 @@ class SamplesParts:
         """A :class:`SamplesWriter` for the next flight's part (mark/write/rollback as ``write_flight`` needs).
         The part is kept when the block ends normally with rows, else removed; an error propagates."""
         p = self._next()
-        with SamplesWriter(p, self.row_group) as w:
+        with SamplesWriter(p, self.row_group, atomic=False) as w:   # the folder is what is atomic
             yield w
         if w.n_rows:
             self.parts.append(p)
@@ -223,7 +234,7 @@ class SamplesParts:
             return False
         try:
             if not self.parts:
-                with SamplesWriter(self._next(), self.row_group):
+                with SamplesWriter(self._next(), self.row_group, atomic=False):
                     pass
             old = None
             if self.path.exists() or self.path.is_symlink():
