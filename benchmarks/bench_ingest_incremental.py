@@ -9,7 +9,9 @@ shared data, synthetic AirData fixtures (said so in the output).
 Prints the wall time of: the from-scratch ingest without a cache, the from-scratch ingest filling the cache
 (cold), the unchanged re-run (warm) and the re-run after adding one log, each in-process (imports excluded), and the
 ratio added / from-scratch. Target: adding one <= 2 % of from-scratch (issue 11). Also checks that the outputs
-after adding one equal a from-scratch ingest of the new folder byte for byte.
+after adding one equal a from-scratch ingest of the new folder byte for byte. For context (no target), the same
+two cases as whole processes (`python -c` running run_ingest: interpreter start and imports included, as `dvc
+repro ingest` pays them; DVC's own hashing of the folder is not included).
 
     .venv/bin/python benchmarks/bench_ingest_incremental.py [--logs 1000] [--rows 600]
 """
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -33,14 +36,14 @@ def make_logs(folder: Path, n: int, rows: int) -> str:
     if REAL.is_file():
         lines = REAL.read_bytes().splitlines(keepends=True)
         head, body = lines[0], lines[1:]
-        for k in range(n + 1):
+        for k in range(n + 2):
             a = (k * 97) % max(1, len(body) - rows)
             (folder / f"log{k:05d}.csv").write_bytes(head + b"".join(body[a:a + rows]))
         how = f"pieces of {rows} rows of the real DJI Air 2S export ({REAL.name}, {len(head.split(b','))} columns)"
     else:
         from tests.flightlogs import writers as W
 
-        for k in range(n + 1):
+        for k in range(n + 2):
             W.write_airdata(folder / f"log{k:05d}.csv", *W.circle(duration=rows / 10.0, radius=5.0 + k % 7))
         how = f"SYNTHETIC AirData fixtures of {rows} rows (../shared/data/real not available)"
     return how
@@ -62,7 +65,7 @@ def main(argv=None) -> int:
         flights = tmp / "flights" / "drop"
         flights.mkdir(parents=True)
         logs = sorted(spare.iterdir())
-        for p in logs[:-1]:
+        for p in logs[:-2]:
             shutil.move(str(p), flights / p.name)
         cache = tmp / "cache"
 
@@ -78,10 +81,24 @@ def main(argv=None) -> int:
         t_plain, res, _ = run("plain", None)
         t_cold, _, _ = run("cold", cache)
         t_warm, resw, _ = run("warm", cache)
-        shutil.move(str(logs[-1]), flights / logs[-1].name)
+        shutil.move(str(logs[-2]), flights / logs[-2].name)
         t_add, resa, got = run("added", cache)
         _, _, ref = run("scratch_after", None)
         same = got == ref
+
+        def process(tag, cache_dir):
+            code = ("import sys; sys.path.insert(0, sys.argv[1]); from pathlib import Path; "
+                    "from pipeline.flightlogs.config import IngestConfig; "
+                    "from pipeline.flightlogs.ingest import output_paths, run_ingest; t = Path(sys.argv[2]); "
+                    "run_ingest([(t / 'flights', '')], output_paths(t / sys.argv[3]), t / sys.argv[3] / 'i.json', "
+                    "IngestConfig(cache_dir=None if sys.argv[4] == '-' else sys.argv[4]), base=t)")
+            t = time.perf_counter()
+            subprocess.run([sys.executable, "-c", code, str(ROOT), str(tmp), tag, str(cache_dir or "-")], check=True)
+            return time.perf_counter() - t
+
+        p_plain = process("p_plain", None)
+        shutil.move(str(logs[-1]), flights / logs[-1].name)
+        p_add = process("p_added", cache)
     print(f"== bench_ingest_incremental: {a.logs} logs ({how}); {res.n_samples} samples")
     print(f"   from scratch, no cache : {t_plain:7.2f} s")
     print(f"   from scratch, cold     : {t_cold:7.2f} s  (fills the cache)")
@@ -92,6 +109,8 @@ def main(argv=None) -> int:
     ratio = t_add / t_plain
     print(f"   added / from scratch   : {100 * ratio:.2f} %  (target <= 2 %)  {'PASS' if ratio <= 0.02 else 'FAIL'}")
     print(f"   outputs after adding one == a from-scratch ingest of the new folder: {same}")
+    print(f"   as whole processes (imports included; context, no target): from scratch {p_plain:.2f} s, "
+          f"adding one {p_add:.2f} s ({100 * p_add / p_plain:.0f} %)")
     return 0 if ratio <= 0.02 and same else 1
 
 

@@ -8,6 +8,7 @@ import functools
 import hashlib
 import json
 import logging
+import math
 import textwrap
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -21,7 +22,7 @@ import pyarrow.parquet as pq
 from pipeline.errors import FlightLogError, ManifestError
 from pipeline.flightlogs.config import IngestConfig
 from pipeline.flightlogs.manifest import Experiment, discover_experiments, to_local
-from pipeline.flightlogs.ingest_cache import IngestCache
+from pipeline.flightlogs.ingest_cache import IngestCache, paused_gc
 from pipeline.flightlogs.writer import SamplesParts, write_flight
 from pipeline.flightlogs.visits import (
     VISIT_COLUMNS,
@@ -304,8 +305,9 @@ def _cached_experiment(exp: Experiment, config: IngestConfig, base: Path | None,
                 sink.add_part(cache.part_path(fk), n)
             out["flights"].extend(e["flights"])
             report.extend(FileReport(**r, rendered=t) for r, t in zip(e["report"], e["report_json"]))
-            for name in ("visits", "exp_targets", "pilot_plans"):
-                out[name].extend(map(tuple, e[name]))
+            out["visits"].extend(map(tuple, e["visits"]))
+            out["exp_targets"].extend((*t[:4], math.nan if t[4] is None else t[4], t[5]) for t in e["exp_targets"])
+            out["pilot_plans"].extend(map(tuple, e["pilot_plans"]))
             return
     # one thread hashes the files (hashlib releases the GIL): a file hashes while the one before is parsed
     digests = {fe: _Done(s) if s is not None else hasher.submit(sha256_file, fe.path)
@@ -324,7 +326,9 @@ def _cached_experiment(exp: Experiment, config: IngestConfig, base: Path | None,
             "flight_keys": cache.run_keys[k0:], "parts": cache.run_parts[p0:],
             "report": [r.as_dict(keep_none_flight=True) for r in report[r0:]],
             "report_json": [r.json_text() for r in report[r0:]],
-            **{name: out[name][at[name]:] for name in ("flights", "visits", "exp_targets", "pilot_plans")}})
+            # a dwell target's z is NaN (null in the table): stored as None
+            "exp_targets": [(*t[:4], None if t[4] != t[4] else t[4], t[5]) for t in out["exp_targets"][at["exp_targets"]:]],
+            **{name: out[name][at[name]:] for name in ("flights", "visits", "pilot_plans")}})
 
 
 class _Blocks:
@@ -390,6 +394,11 @@ def run_ingest(sources: list[tuple[str | Path, str]], out: dict[str, str | Path]
                config: IngestConfig, base: Path | None = None, progress: bool = False) -> IngestResult:
     """What the ``ingest`` stage runs: discover the experiments of every ``(folder, id prefix)`` source, ingest
     them, write the tables of :data:`TABLES` to ``out[name]`` and the per-file report to ``report_path``."""
+    with paused_gc():
+        return _run_ingest(sources, out, report_path, config, base, progress)
+
+
+def _run_ingest(sources, out, report_path, config: IngestConfig, base, progress) -> IngestResult:
     experiments = []
     for folder, prefix in sources:
         experiments += discover_experiments(folder, prefix=prefix)

@@ -33,17 +33,20 @@ import contextlib
 import gc
 import hashlib
 import json
+import math
 import os
 import time
 from dataclasses import asdict
 from pathlib import Path
+
+import orjson
 
 from pipeline.errors import FlightLogError
 from pipeline.flightlogs.config import IngestConfig
 from pipeline.flightlogs.core import FlightMeta
 from pipeline.io import atomic_path
 
-__all__ = ["IngestCache", "RACY_NS"]
+__all__ = ["IngestCache", "RACY_NS", "paused_gc"]
 
 _FORMAT = "flyinf-ingest-cache-2"
 _PATH = "\0path\0"    # the file's path in a cached message (restored to the path it has now)
@@ -59,9 +62,10 @@ def _code_version() -> str:
 
 
 @contextlib.contextmanager
-def _no_gc():
-    """The cycle collector paused while JSON (acyclic: dicts, lists, strings) is built or walked: a full
-    collection over a big heap costs tens of ms and finds nothing here."""
+def paused_gc():
+    """The cycle collector paused (restored after): the ingest and the cache's JSON make many long-lived,
+    acyclic objects (dicts, lists, strings, tables); a full collection over a big heap costs tens of ms and
+    finds nothing there. Reference counting still frees everything as usual."""
     was = gc.isenabled()
     gc.disable()
     try:
@@ -69,6 +73,26 @@ def _no_gc():
     finally:
         if was:
             gc.enable()
+
+
+def _finite(v) -> bool:
+    """No NaN or infinite float anywhere in ``v`` (nested dicts, lists, tuples)."""
+    if isinstance(v, float):
+        return math.isfinite(v)
+    if isinstance(v, dict):
+        return all(_finite(x) for x in v.values())
+    if isinstance(v, (list, tuple)):
+        return all(_finite(x) for x in v)
+    return True
+
+
+def _storable(v) -> bool:
+    """``v`` goes through the cache's JSON unchanged: orjson can write it and it holds no NaN or infinity."""
+    try:
+        orjson.dumps(v)
+    except TypeError:
+        return False
+    return _finite(v)
 
 
 def _sha(*parts) -> str:
@@ -88,12 +112,12 @@ class IngestCache:
         self._exp_hash = hashlib.sha256(self._exp_salt.encode() + b"\0")
         self._index, self._flights, self._experiments = {}, {}, {}
         try:
-            with _no_gc():
-                state = json.loads((self.folder / "entries.json").read_text())
+            with paused_gc():
+                state = orjson.loads((self.folder / "entries.json").read_bytes())
             if state.get("format") == _FORMAT:
                 self._index, self._flights, self._experiments = state["index"], state["flights"], state["experiments"]
-        except (OSError, ValueError, KeyError):
-            pass   # no cache (or an unreadable one): start again
+        except (OSError, ValueError, KeyError, TypeError):
+            self._index, self._flights, self._experiments = {}, {}, {}   # no cache (or an unreadable one)
         self._new_index: dict = {}
         self._new_flights: dict = {}
         self._new_experiments: dict = {}
@@ -167,9 +191,7 @@ class IngestCache:
         self.run_keys.append(key)
         m = asdict(meta)
         m["warnings"] = [w.replace(str(path), _PATH) for w in meta.warnings]
-        try:
-            json.dumps(m, allow_nan=False)
-        except (TypeError, ValueError):   # a meta the cache cannot store exactly: not cached
+        if not _storable(m):   # a meta the cache cannot store exactly: not cached
             self.n_uncached += 1
             return
         stat = None
@@ -222,15 +244,20 @@ class IngestCache:
         self.hits += len(entry["flight_keys"])
         self.run_parts.extend(entry["parts"])
 
-    def put_experiment(self, key: str, entry: dict) -> None:
+    def put_experiment(self, key: str, entry: dict) -> bool:
+        """Keep an experiment computed this run; not kept (False) unless JSON holds it exactly (no NaN or
+        infinity: orjson would write null)."""
+        if not _storable(entry):
+            return False
         self._new_experiments[key] = entry
+        return True
 
     def save(self) -> None:
         """Write this run's entries as the cache (atomically: the previous state, or this one) and delete the
         parts no entry names."""
-        with atomic_path(self.folder / "entries.json", ".json") as tmp, _no_gc():
-            tmp.write_text(json.dumps({"format": _FORMAT, "index": self._new_index, "flights": self._new_flights,
-                                       "experiments": self._new_experiments}))
+        with atomic_path(self.folder / "entries.json", ".json") as tmp, paused_gc():
+            tmp.write_bytes(orjson.dumps({"format": _FORMAT, "index": self._new_index, "flights": self._new_flights,
+                                          "experiments": self._new_experiments}))
         keep = {f"{k}.parquet" for k, e in self._new_flights.items() if e.get("part") is not None}
         with os.scandir(self.parts) as it:
             for d in it:
