@@ -43,9 +43,9 @@ stages:
     params:
     - expert
     outs:
-    - data/demos/plans.parquet
-    - data/demos/trajectories.parquet
-    - data/demos/costs.parquet
+    - data/demos/plans
+    - data/demos/trajectories
+    - data/demos/costs
     - reports/figures/expert_demonstrations.png
   pilot_sim:
     cmd: python -m pipeline.stages.pilot_sim
@@ -116,7 +116,7 @@ stages:
   features_sim:
     cmd: python -m pipeline.stages.features sim
     deps:
-    - data/demos/trajectories.parquet
+    - data/demos/trajectories
     - data/scenarios/missions.parquet
     - data/scenarios/obstacles.parquet
     - pipeline/__init__.py
@@ -282,7 +282,7 @@ stages:
     deps:
     - data/scenarios/missions.parquet
     - data/scenarios/targets.parquet
-    - data/demos/plans.parquet
+    - data/demos/plans
     - data/symbols/segments_sim.parquet
     - pipeline/__init__.py
     - pipeline/config.py
@@ -327,8 +327,8 @@ stages:
     - data/scenarios/missions.parquet
     - data/scenarios/targets.parquet
     - data/scenarios/obstacles.parquet
-    - data/demos/plans.parquet
-    - data/demos/trajectories.parquet
+    - data/demos/plans
+    - data/demos/trajectories
     - data/symbols/segments_sim.parquet
     - models/worldmodel
     - pipeline/__init__.py
@@ -389,7 +389,7 @@ stages:
     - data/scenarios/missions.parquet
     - data/scenarios/targets.parquet
     - data/scenarios/obstacles.parquet
-    - data/demos/plans.parquet
+    - data/demos/plans
     - models/worldmodel
     - models/qlearning/qtable.npz
     - pipeline/__init__.py
@@ -583,9 +583,9 @@ stages:
     - data/scenarios/missions.parquet
     - data/scenarios/targets.parquet
     - data/scenarios/obstacles.parquet
-    - data/demos/plans.parquet
-    - data/demos/trajectories.parquet
-    - data/demos/costs.parquet
+    - data/demos/plans
+    - data/demos/trajectories
+    - data/demos/costs
     - models/worldmodel
     - reports/figures/worldmodel_a_qused_given_nbucket.png
     - reports/figures/worldmodel_b_mission_given_context.png

@@ -34,6 +34,7 @@ expert:
   backend: joblib        # joblib | dask (dask: LocalCluster or dask_scheduler)
   dask_scheduler: null   # address of a running dask scheduler, null = start a LocalCluster
   chunk_size: 25         # missions per parallel task
+  part_missions: 1000    # missions per part of data/demos/{plans,trajectories,costs}/ (memory: ~one part)
   traj_rate_hz: 2.0      # sampling rate of the trajectories table [Hz]
   solve_test: true       # also solve the test split (expert baseline for evaluation)
   planner:

@@ -42,12 +42,12 @@ def main() -> int:
     a = ap.parse_args()
     params = load_params(ROOT / "params.yaml", sections=("features", "worldmodel"))
     tabs = {k: read_table(ROOT / f"data/scenarios/{k}.parquet", k) for k in ("missions", "targets", "obstacles")}
-    plans = read_table(ROOT / "data/demos/plans.parquet", "plans")
+    plans = read_table(ROOT / "data/demos/plans", "plans")
     demos = Demonstrations(tabs["missions"], tabs["targets"], plans)
     train_letters = read_table(ROOT / "data/symbols/segments_sim.parquet", "segments")
     gng = load_gng(ROOT / "models/gng/sim.npz")
     test_m = tabs["missions"].filter(pl.col("split") == "test")
-    seg = sim_features(read_table(ROOT / "data/demos/trajectories.parquet", "trajectories"), test_m, tabs["obstacles"],
+    seg = sim_features(read_table(ROOT / "data/demos/trajectories", "trajectories"), test_m, tabs["obstacles"],
                        params.features)
     test_letters = seg.with_columns(letter=pl.Series(gng.predict(seg.select(SIM).to_numpy()).astype(np.int32)))
     ms = missions_from_tables(tabs["missions"], tabs["targets"], tabs["obstacles"], split="test")[: a.missions]

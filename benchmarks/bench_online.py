@@ -83,7 +83,7 @@ def main() -> int:
     a = ap.parse_args()
     try:
         tabs = {k: read_table(ROOT / f"data/scenarios/{k}.parquet", k) for k in ("missions", "targets", "obstacles")}
-        plans = read_table(ROOT / "data/demos/plans.parquet", "plans")
+        plans = read_table(ROOT / "data/demos/plans", "plans")
         wm = WorldModel.load(ROOT / "models/worldmodel")
     except Exception as e:  # noqa: BLE001
         print(f"inputs missing ({e}); run `make repro` first", file=sys.stderr)

@@ -5,7 +5,8 @@ Results come back in chunk order whatever the backend, so a stage's output does 
 """
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections import deque
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Literal
 
 Backend = Literal["joblib", "dask"]
@@ -14,7 +15,18 @@ Backend = Literal["joblib", "dask"]
 def map_chunks(fn: Callable[..., Any], chunks: Sequence[Sequence], *args: Any, n_jobs: int = 1,
                backend: Backend = "joblib", dask_scheduler: str | None = None, desc: str = "",
                unit: str = "mission", progress: bool = False) -> list:
-    """``[fn(chunk, *args) for chunk in chunks]`` with a progress bar counting chunk items.
+    """``[fn(chunk, *args) for chunk in chunks]``: :func:`imap_chunks` collected."""
+    return list(imap_chunks(fn, chunks, *args, n_jobs=n_jobs, backend=backend, dask_scheduler=dask_scheduler,
+                            desc=desc, unit=unit, progress=progress))
+
+
+def imap_chunks(fn: Callable[..., Any], chunks: Sequence[Sequence], *args: Any, n_jobs: int = 1,
+                backend: Backend = "joblib", dask_scheduler: str | None = None, desc: str = "",
+                unit: str = "mission", progress: bool = False) -> Iterator:
+    """``fn(chunk, *args)`` of every chunk, yielded in chunk order as they finish, with a progress bar counting
+    chunk items. Work runs ahead of the consumer by a bounded number of chunks (joblib: ``2 * n_jobs``
+    dispatched; Dask: ``4 *`` workers submitted), so a caller that writes each result away holds a few chunks'
+    results in memory, not all of them.
 
     ``backend="dask"`` submits to ``dask_scheduler`` (an address) or to a local process cluster of
     ``n_jobs`` workers (all cores when ``n_jobs <= 0``); ``joblib`` uses loky processes unless
@@ -25,31 +37,30 @@ def map_chunks(fn: Callable[..., Any], chunks: Sequence[Sequence], *args: Any, n
     bar = tqdm(total=sum(len(c) for c in chunks), desc=desc, unit=unit, disable=not progress)
     try:
         if not chunks:
-            return []
+            return
         if backend == "dask":
-            return _run_dask(fn, chunks, args, n_jobs, dask_scheduler, bar)
+            for ch, res in zip(chunks, _run_dask(fn, chunks, args, n_jobs, dask_scheduler)):
+                bar.update(len(ch))
+                yield res
+            return
         if backend != "joblib":
             raise ValueError(f"unknown backend {backend!r}: use 'joblib' or 'dask'")
         if n_jobs == 1 or len(chunks) == 1:
-            results = []
-            for ch in chunks:
-                results.append(fn(ch, *args))
-                bar.update(len(ch))
-            return results
-        from joblib import Parallel, delayed
+            gen = (fn(ch, *args) for ch in chunks)
+        else:
+            from joblib import Parallel, delayed
 
-        gen = Parallel(n_jobs=n_jobs, backend="loky", return_as="generator")(delayed(fn)(ch, *args) for ch in chunks)
-        results = []
+            gen = Parallel(n_jobs=n_jobs, backend="loky", return_as="generator")(delayed(fn)(ch, *args)
+                                                                                for ch in chunks)
         for ch, res in zip(chunks, gen):
-            results.append(res)
             bar.update(len(ch))
-        return results
+            yield res
     finally:
         bar.close()
 
 
-def _run_dask(fn, chunks, args, n_jobs, scheduler, bar) -> list:
-    from dask.distributed import Client, LocalCluster, as_completed
+def _run_dask(fn, chunks, args, n_jobs, scheduler) -> Iterator:
+    from dask.distributed import Client, LocalCluster, wait
 
     cluster = None
     if scheduler:
@@ -59,13 +70,17 @@ def _run_dask(fn, chunks, args, n_jobs, scheduler, bar) -> list:
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
         client = Client(cluster)
     try:
-        futures = [client.submit(fn, ch, *args, pure=False) for ch in chunks]
-        index = {f.key: i for i, f in enumerate(futures)}
-        results: list = [None] * len(futures)
-        for fut in as_completed(futures):
-            results[index[fut.key]] = fut.result()
-            bar.update(len(chunks[index[fut.key]]))
-        return results
+        ahead = 4 * max(1, len(client.scheduler_info()["workers"]))
+        pending: deque = deque()
+        todo = iter(chunks)
+        for ch in todo:   # keep `ahead` chunks submitted; yield the oldest when it is done (chunk order)
+            pending.append(client.submit(fn, ch, *args, pure=False))
+            if len(pending) >= ahead:
+                f = pending.popleft()
+                wait(f)
+                yield f.result()
+        while pending:
+            yield pending.popleft().result()
     finally:
         client.close()
         if cluster is not None:

@@ -4,14 +4,14 @@ mission *i* is solved with its own seed derived from (root seed, mission_id)."""
 from __future__ import annotations
 
 import logging
-from typing import Iterable, Literal, Sequence
+from typing import Iterable, Iterator, Literal, Sequence
 
 import numpy as np
 import polars as pl
 
 from pipeline.expert.config import ExpertConfig
 from pipeline.expert.planner import ExpertPlanner, Plan
-from pipeline.parallel import map_chunks
+from pipeline.parallel import imap_chunks
 from pipeline.scenarios import MissionInstance
 from pipeline.schemas import polars_schema, schema
 
@@ -82,9 +82,31 @@ def solve_missions(missions: Sequence[MissionInstance], config: ExpertConfig, ro
                    n_jobs: int = 1, backend: Literal["joblib", "dask"] = "joblib", dask_scheduler: str | None = None,
                    chunk_size: int = 25, progress: bool = False) -> dict[str, pl.DataFrame]:
     """Solve every mission; returns the concatenated tables sorted by mission (deterministic)."""
-    results = map_chunks(solve_chunk, _chunks(list(missions), chunk_size), config, root_seed, rate_hz, n_jobs=n_jobs,
-                         backend=backend, dask_scheduler=dask_scheduler, desc="expert", progress=progress)
-    return merge_results(results)
+    return merge_results(solve_parts(missions, config, root_seed, part_missions=max(1, len(missions)),
+                                     rate_hz=rate_hz, n_jobs=n_jobs, backend=backend, dask_scheduler=dask_scheduler,
+                                     chunk_size=chunk_size, progress=progress))
+
+
+def solve_parts(missions: Sequence[MissionInstance], config: ExpertConfig, root_seed: int, *, part_missions: int,
+                rate_hz: float = 2.0, n_jobs: int = 1, backend: Literal["joblib", "dask"] = "joblib",
+                dask_scheduler: str | None = None, chunk_size: int = 25,
+                progress: bool = False) -> Iterator[dict[str, pl.DataFrame]]:
+    """Solve every mission, yielding the tables of consecutive groups of at least ``part_missions`` missions
+    (whole chunks; the last group may be smaller) in mission-id order as soon as a group is solved, each sorted as
+    :func:`merge_results` sorts: their concatenation is :func:`solve_missions`' tables, and memory holds one group
+    (plus the chunks the workers run ahead), not all of them."""
+    chunks = _chunks(sorted(missions, key=lambda m: m.mission_id), chunk_size)
+    group, n = [], 0
+    for ch, res in zip(chunks, imap_chunks(solve_chunk, chunks, config, root_seed, rate_hz, n_jobs=n_jobs,
+                                           backend=backend, dask_scheduler=dask_scheduler, desc="expert",
+                                           progress=progress)):
+        group.append(res)
+        n += len(ch)
+        if n >= part_missions:
+            yield merge_results(group)
+            group, n = [], 0
+    if group:
+        yield merge_results(group)
 
 
 def merge_results(results: Iterable[dict[str, pl.DataFrame]]) -> dict[str, pl.DataFrame]:

@@ -16,6 +16,8 @@ class ExpertStageConfig:
     backend: Literal["joblib", "dask"] = param("joblib", doc="parallel backend")
     dask_scheduler: Optional[str] = param(None, doc="dask: scheduler address (null = a LocalCluster)")
     chunk_size: int = param(25, ge=1, doc="missions per task")
+    part_missions: int = param(1000, ge=1, doc="missions per part of the partitioned demos tables (whole "
+                               "chunks): the stage holds about one part in memory")
     traj_rate_hz: float = param(2.0, gt=0, doc="trajectories table sampling rate [Hz]")
     solve_test: bool = param(True, doc="also solve the test split (the expert baseline)")
 

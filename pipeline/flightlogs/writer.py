@@ -5,8 +5,6 @@ from __future__ import annotations
 import contextlib
 import os
 import shutil
-import tempfile
-from glob import escape as glob_escape
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -16,7 +14,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipeline.flightlogs.core import FlightMeta
-from pipeline.io import atomic_path
+from pipeline.io import TableParts, atomic_path
 from pipeline.schemas import schema, validate
 
 __all__ = ["SamplesWriter", "SamplesParts", "write_flight", "write_blocks", "link_or_copy", "ROW_GROUP"]
@@ -182,73 +180,40 @@ def link_or_copy(src: str | Path, dst: str | Path) -> None:
         shutil.copyfile(src, dst)
 
 
-class SamplesParts:
-    """The partitioned ``samples`` table the ``ingest`` stage writes: a folder of ``part-NNNNNN.parquet``, one per
-    accepted flight in ingest order (each a :class:`SamplesWriter` file; a folder without flights holds one
-    empty part, so the schema is always there). Read with ``pipeline.io.read_table``.
-
-    Atomic as a whole: parts go to a temporary folder next to ``path`` that replaces ``path`` at a clean exit and
-    is removed on an error; a killed run leaves ``path`` as it was (or, killed between the two renames, absent:
-    DVC re-runs the stage) and its temporary folders, which the next run removes. A part is either written
-    (:meth:`flight`) or taken whole from an earlier run's bytes (:meth:`add_part`, e.g. the ingest cache's copy):
-    parts are per flight so an unchanged flight is linked, never re-encoded."""
+class SamplesParts(TableParts):
+    """The partitioned ``samples`` table the ``ingest`` stage writes (a :class:`pipeline.io.TableParts`): one part
+    per accepted flight in ingest order, each a :class:`SamplesWriter` file (a folder without flights holds one
+    empty part). A part is either written (:meth:`flight`) or taken whole from an earlier run's bytes
+    (:meth:`add_part`, e.g. the ingest cache's copy): parts are per flight so an unchanged flight is linked,
+    never re-encoded."""
 
     def __init__(self, path: str | Path, row_group: int = ROW_GROUP):
-        self.path = Path(path)
+        super().__init__(path, "samples")
         self.row_group = row_group
-        self.parts: list[str] = []   # this run's part files (in the temporary folder until the exit)
-        self.n_rows = 0
-        self._tmp: str | None = None
-
-    def __enter__(self) -> "SamplesParts":
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._tmp = tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".tmpdir", dir=self.path.parent)
-        return self
-
-    def _next(self) -> str:
-        return f"{self._tmp}/part-{len(self.parts):06d}.parquet"
 
     @contextlib.contextmanager
     def flight(self):
         """A :class:`SamplesWriter` for the next flight's part (mark/write/rollback as ``write_flight`` needs).
         The part is kept when the block ends normally with rows, else removed; an error propagates."""
-        p = self._next()
+        p = self.next_part()
         with SamplesWriter(p, self.row_group, atomic=False) as w:   # the folder is what is atomic
             yield w
         if w.n_rows:
-            self.parts.append(p)
-            self.n_rows += w.n_rows
+            self.keep(p, w.n_rows)
         else:
             os.unlink(p)
 
     def add_part(self, src: str | Path, n_rows: int) -> None:
         """An existing part file (a flight's samples as :meth:`flight` wrote them) as the next part."""
-        p = self._next()
+        p = self.next_part()
         link_or_copy(src, p)
-        self.parts.append(p)
-        self.n_rows += n_rows
+        self.keep(p, n_rows)
 
-    def __exit__(self, *exc):
-        if exc[0] is not None:
-            shutil.rmtree(self._tmp, ignore_errors=True)
-            return False
-        try:
-            if not self.parts:
-                with SamplesWriter(self._next(), self.row_group, atomic=False):
-                    pass
-            old = None
-            if self.path.exists() or self.path.is_symlink():
-                old = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".old", dir=self.path.parent))
-                os.replace(self.path, old / "x")
-            os.replace(self._tmp, self.path)
-        except BaseException:
-            shutil.rmtree(self._tmp, ignore_errors=True)
-            raise
-        self.parts = [str(self.path / os.path.basename(p)) for p in self.parts]
-        for stale in self.path.parent.glob(f".{glob_escape(self.path.name)}.*"):  # this run's old copy, and
-            if stale.suffix in (".tmpdir", ".old"):                               # a killed run's leftovers
-                shutil.rmtree(stale, ignore_errors=True)
-        return False
+    def _write_empty(self) -> None:
+        p = self.next_part()
+        with SamplesWriter(p, self.row_group, atomic=False):
+            pass
+        self.keep(p, 0)
 
 
 def write_flight(sink, path: str | Path, flight_id: str, format: str | None = None, observer=None,

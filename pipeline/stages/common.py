@@ -31,7 +31,7 @@ def setup(stage: str, sections: tuple[str, ...]):
 @dataclass(frozen=True)
 class StageIO:
     """A stage's deps and outs (outs, metrics and plots) as ``dvc.yaml`` declares them. A stage names a file by
-    a path suffix (``io.dep("demos/plans.parquet")``, ``io.out("REPORT.md")``) and gets the declared path, so
+    a path suffix (``io.dep("demos/plans")``, ``io.out("REPORT.md")``) and gets the declared path, so
     paths are written once (in dvc.yaml) and a stage cannot read or write what its entry does not declare."""
 
     stage: str

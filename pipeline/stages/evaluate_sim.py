@@ -1,6 +1,6 @@
 """Stage `evaluate_sim`: every planner on the same unseen test missions (plan level, new targets, closed loop).
 
-Reads  the deps dvc.yaml declares for it: data/scenarios/*, data/demos/plans.parquet (the expert's test-split
+Reads  the deps dvc.yaml declares for it: data/scenarios/*, data/demos/plans/ (the expert's test-split
        plans), models/worldmodel, models/qlearning/qtable.npz
 Writes its declared outs: data/eval/{sim_runs,sim_flights,sim_logs}.parquet, reports/metrics/sim.json +
        sim_<planner>.json (one row per planner in `dvc metrics show`, the same keys),
@@ -39,7 +39,7 @@ def main() -> None:
     io = stage_io("evaluate_sim")
     tabs = {n: read_table(io.dep(f"{n}.parquet"), n) for n in ("missions", "targets", "obstacles")}
     test = missions_from_tables(tabs["missions"], tabs["targets"], tabs["obstacles"], split="test")
-    plans = read_table(io.dep("plans.parquet"), "plans").filter(pl.col("planner") == "expert")
+    plans = read_table(io.dep("demos/plans"), "plans").filter(pl.col("planner") == "expert")
     solved = TIMINGS / "expert_solve.parquet"  # measured by the expert stage when it ran here (else NaN)
     solve = dict(read_table(solved, "timings").select("mission_id", "solve_s").iter_rows()) if solved.exists() else {}
     n_of = {m.mission_id: m.n_targets for m in test}

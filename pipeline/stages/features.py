@@ -1,7 +1,7 @@
 """Stages `features_sim` and `features_real`: motion features of the expert demonstration legs, and of the
 real flights. Two stages so that a dropped-in flight log re-runs only the flight side (DESIGN §3).
 
-    python -m pipeline.stages.features sim    # data/demos/trajectories.parquet, data/scenarios/{missions,obstacles}
+    python -m pipeline.stages.features sim    # data/demos/trajectories/, data/scenarios/{missions,obstacles}
                                               #   -> data/features/sim.parquet
     python -m pipeline.stages.features real   # data/flights/samples/, flights.parquet (absent or empty -> an
                                               #   empty table) -> data/features/real.parquet
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import polars as pl
 
-from pipeline.io import read_table, write_table
+from pipeline.io import iter_parts, read_table, write_table
 from pipeline.stages.common import setup, source_arg, stage_io
 from pipeline.symbols.features import flight_features, sim_features
 
@@ -28,8 +28,10 @@ def main(source: str = "sim") -> None:
         p = setup("features_sim", ("features", "scenarios", "expert"))
         cfg = p.features.resolved(p.scenarios, p.expert.planner)  # distance clips = the RF influence distances
         missions = read_table(io.dep("missions.parquet"), "missions").filter(pl.col("split") == cfg.split)
-        sim = sim_features(read_table(io.dep("trajectories.parquet"), "trajectories"), missions,
-                           read_table(io.dep("obstacles.parquet"), "obstacles"), cfg)
+        obstacles = read_table(io.dep("obstacles.parquet"), "obstacles")
+        # part by part (every part holds whole missions, in mission order): one part of trajectories in memory
+        sim = pl.concat([sim_features(part, missions, obstacles, cfg)
+                         for part in iter_parts(io.dep("demos/trajectories"), "trajectories")])
         write_table(sim, io.out("sim.parquet"), "segments")
         logging.info("sim: %d windows of %d missions", sim.height, sim["mission_or_flight_id"].n_unique())
         return

@@ -1,6 +1,6 @@
 """Stage `qlearning`: the modified Q-learning baseline trained on the expert demonstrations (DESIGN §5.5).
 
-Reads  data/scenarios/{missions,targets,obstacles}.parquet, data/demos/{plans,trajectories}.parquet,
+Reads  data/scenarios/{missions,targets,obstacles}.parquet, data/demos/{plans,trajectories}/ (partitioned),
        data/symbols/segments_sim.parquet (motion letters), models/worldmodel (grid, P(Q_used | N), letters)
 Writes models/qlearning/qtable.npz (no pickle), reports/qlearning.json (training summary)
 """
@@ -13,7 +13,7 @@ import numpy as np
 import polars as pl
 
 from pipeline.baselines.qlearning import motion_windows, train
-from pipeline.io import read_table, write_json
+from pipeline.io import read_table, scan_table, write_json
 from pipeline.scenarios import missions_from_tables
 from pipeline.stages.common import setup, stage_io
 from pipeline.worldmodel import WorldModel
@@ -24,7 +24,7 @@ def main() -> None:
     p = setup("qlearning", ("qlearning", "expert", "worldmodel"))
     io = stage_io("qlearning")
     tabs = {n: read_table(io.dep(f"{n}.parquet"), n) for n in ("missions", "targets", "obstacles")}
-    plans = read_table(io.dep("plans.parquet"), "plans").filter(pl.col("planner") == "expert")
+    plans = read_table(io.dep("demos/plans"), "plans").filter(pl.col("planner") == "expert")
     wm = WorldModel.load(io.dep("models/worldmodel"))
     split = p.worldmodel.split
     train_ms = missions_from_tables(tabs["missions"], tabs["targets"], tabs["obstacles"], split=split)
@@ -34,7 +34,9 @@ def main() -> None:
     }
     windows = motion_windows(
         read_table(io.dep("segments_sim.parquet"), "segments"),
-        read_table(io.dep("trajectories.parquet"), "trajectories"),
+        # only the columns motion_windows reads (a projected scan, not the whole table)
+        scan_table(io.dep("demos/trajectories"), "trajectories").filter(pl.col("planner") == "expert")
+        .select("mission_id", "planner", "uav_id", "t", "x", "y", "vx", "vy").collect(),
         plans,
         tabs["targets"],
         tabs["missions"].filter(pl.col("split") == split),

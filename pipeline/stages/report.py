@@ -2,7 +2,7 @@
 evaluation tables and metrics (paper figure numbers, in their order of appearance).
 
 Reads  the deps dvc.yaml declares for it: data/eval/{sim_runs,sim_flights,sim_logs}.parquet,
-       reports/eval/{headline,summary}.json, data/scenarios/*, data/demos/{plans,trajectories,costs}.parquet,
+       reports/eval/{headline,summary}.json, data/scenarios/*, data/demos/{plans,trajectories,costs}/,
        models/worldmodel (Figs. 4, 5–8 are decisions of the planner on a logged mission),
        reports/eval/{belief,real}.json and their figures (Figs. 19-25, drawn by the real-flight stages)
 Writes its declared outs reports/figures/fig*.png, reports/REPORT.md, reports/index.html (byte-reproducible),
@@ -22,7 +22,7 @@ import polars as pl
 from pipeline.evaluation.simulated import mission_seed, new_target_for
 from pipeline.evaluation.summary import metric_files
 from pipeline.inference import Planner
-from pipeline.io import read_table
+from pipeline.io import read_table, scan_table
 from pipeline.reports.common import PLANNER_LABELS
 from pipeline.reports.figures import WORLDMODEL_FIGURES
 from pipeline.reports.planner import decision_figure
@@ -106,7 +106,7 @@ def main() -> None:
     summary = json.loads(io.dep("eval/summary.json").read_text())
     lat_file = TIMINGS / "latency.json"  # measured by evaluate_sim on this machine (untracked; absent = not measured)
     latency = json.loads(lat_file.read_text()) if lat_file.exists() else {}
-    demo = {n: read_table(io.dep(f"demos/{n}.parquet"), n) for n in ("plans", "trajectories", "costs")}
+    demo = {n: read_table(io.dep(f"demos/{n}"), n) for n in ("plans", "costs")}   # small; trajectories: scanned
     figs: list[Figure] = []
 
     # Fig. 2: a GA–RF solution of the largest test mission the expert solved
@@ -116,7 +116,8 @@ def main() -> None:
     solution_figure(
         big,
         demo["plans"].filter(pl.col("mission_id") == big.mission_id),
-        demo["trajectories"].filter(pl.col("mission_id") == big.mission_id),
+        scan_table(io.dep("demos/trajectories"), "trajectories").filter(pl.col("mission_id") == big.mission_id)
+        .collect(),
         c,
         FIG / "fig02_ga_rf_solution.png",
     )

@@ -1,6 +1,6 @@
 """Stage `worldmodel`: dictionaries, reference distributions and transitions from the demonstrations.
 
-Reads  data/scenarios/{missions,targets}.parquet, data/demos/plans.parquet,
+Reads  data/scenarios/{missions,targets}.parquet, data/demos/plans/,
        data/symbols/segments_sim.parquet (motion letters of the `gng` stage)
 Writes models/worldmodel/ (dictionaries.parquet, costs.parquet, matrices.npz, meta.json),
        reports/figures/worldmodel_{a,b,c,d}_*.png (paper Fig. 3), reports/metrics/worldmodel.json (headline),
@@ -22,7 +22,7 @@ def main() -> None:
     io = stage_io("worldmodel")
     demos = Demonstrations(missions=read_table(io.dep("missions.parquet"), "missions"),
                            targets=read_table(io.dep("targets.parquet"), "targets"),
-                           plans=read_table(io.dep("plans.parquet"), "plans"))
+                           plans=read_table(io.dep("demos/plans"), "plans"))
     letters = read_table(io.dep("segments_sim.parquet"), "segments")
     wm = WorldModel.fit(demos, letters, cfg)
     wm.save(io.out("models/worldmodel"))

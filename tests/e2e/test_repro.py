@@ -166,7 +166,7 @@ def test_sigkill_in_the_middle_of_expert_and_ingest_then_repro_completes(reprodu
     before = _files(outs)
     lock = (repo / "dvc.lock").read_bytes()
     how = {stage: _sigkill_mid_stage(repo, stage, temps, fallback)
-           for stage, temps, fallback in (("expert", "data/demos/.*.parquet", 4.0),
+           for stage, temps, fallback in (("expert", "data/demos/.*.tmpdir/*.parquet", 4.0),
                                           ("ingest", "data/flights/.samples.*.tmpdir/*.parquet", 8.0))}
     print(f"killed: {how}")
     dvc(repo, "repro", timeout=900)

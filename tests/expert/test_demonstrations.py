@@ -65,3 +65,19 @@ def test_no_missions_gives_typed_empty_tables(tmp_path):
     for name in ("plans", "trajectories", "costs", "timings"):
         assert out[name].height == 0
         write_table(out[name], tmp_path / f"{name}.parquet", name)
+
+
+@pytest.mark.parametrize("backend", ["joblib", "dask"])
+def test_parts_are_whole_chunks_in_mission_order_and_concatenate_to_the_tables(serial, missions, backend):
+    """solve_parts (what the stage writes, a part at a time): groups of >= part_missions missions made of whole
+    chunks, in mission-id order whatever order the missions come in; concatenated, the serial tables."""
+    from pipeline.expert.demonstrations import solve_parts
+
+    if backend == "dask":
+        pytest.importorskip("distributed")
+    parts = list(solve_parts(missions[::-1], CFG, 5, part_missions=3, rate_hz=2.0, n_jobs=2, backend=backend,
+                             chunk_size=2))
+    assert [p["costs"]["mission_id"].to_list() for p in parts] == [[m.mission_id for m in missions[i:i + 4]]
+                                                                   for i in (0, 4)]   # 2 chunks of 2, then 1
+    for k in ("plans", "trajectories", "costs"):
+        assert pl.concat([p[k] for p in parts]).equals(serial[k]), k

@@ -62,3 +62,39 @@ def test_npz_no_pickle(tmp_path):
     assert np.array_equal(read_npz(tmp_path / "m.npz")["a"], np.arange(3))
     with pytest.raises(TypeError, match="object arrays"):
         write_npz(tmp_path / "m2.npz", a=np.array([{"x": 1}], dtype=object))
+
+
+def test_partitioned_table_atomic_write_read_scan_and_iterate(tmp_path):
+    from pipeline.io import TableParts, iter_parts, scan_table, table_parts
+
+    path = tmp_path / "t"
+    a, b = _targets(2), _targets(3).with_columns(pl.lit(1, pl.Int64).alias("mission_id"))
+    with TableParts(path, "targets") as parts:
+        parts.write(a)
+        parts.write(b)
+        assert not path.exists()                        # only a temporary folder until the exit
+    assert [p.name for p in table_parts(path)] == ["part-000000.parquet", "part-000001.parquet"]
+    assert read_table(path, "targets").equals(pl.concat([read_table(p, "targets") for p in table_parts(path)]))
+    assert [d.height for d in iter_parts(path, "targets")] == [2, 3]
+    got = scan_table(path, "targets").filter(pl.col("mission_id") == 1).collect()
+    assert got.equals(read_table(path, "targets").filter(pl.col("mission_id") == 1))
+
+    with pytest.raises(RuntimeError):                   # an error: the previous folder stays, no temporary left
+        with TableParts(path, "targets") as parts:
+            parts.write(a)
+            raise RuntimeError("boom")
+    assert read_table(path, "targets").height == 5
+    assert [p.name for p in tmp_path.iterdir()] == ["t"]
+
+    (tmp_path / ".t.killed.tmpdir").mkdir()             # a killed run's leftover goes at the next write
+    with TableParts(path, "targets"):
+        pass                                            # no parts: one empty part keeps the schema
+    assert read_table(path, "targets").height == 0 and [p.name for p in tmp_path.iterdir()] == ["t"]
+
+    write_table(_targets(), tmp_path / "o.parquet", "targets")
+    with pytest.raises(SchemaError, match="targets"):   # a part of another table is refused by both readers
+        with TableParts(tmp_path / "bad", "obstacles"):
+            pass
+        scan_table(tmp_path / "bad", "targets")
+    with pytest.raises(SchemaError, match="not found"):
+        scan_table(tmp_path / "missing", "targets")

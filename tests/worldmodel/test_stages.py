@@ -7,7 +7,7 @@ import shutil
 import numpy as np
 import polars as pl
 
-from pipeline.io import read_table, write_table
+from pipeline.io import TableParts, read_table, write_table
 from pipeline.reports.figures import WORLDMODEL_FIGURES
 from pipeline.worldmodel import WorldModel
 
@@ -43,8 +43,10 @@ def test_features_then_worldmodel_stage(tmp_path, monkeypatch):
     write_table(missions, tmp_path / "data/scenarios/missions.parquet", "missions")
     write_table(targets, tmp_path / "data/scenarios/targets.parquet", "targets")
     write_table(obstacles, tmp_path / "data/scenarios/obstacles.parquet", "obstacles")
-    write_table(plans, tmp_path / "data/demos/plans.parquet", "plans")
-    write_table(_trajectories(targets), tmp_path / "data/demos/trajectories.parquet", "trajectories")
+    for name, table in (("plans", plans), ("trajectories", _trajectories(targets))):   # partitioned, 2 parts
+        with TableParts(tmp_path / "data/demos" / name, name) as parts:
+            for mission in table.partition_by("mission_id", maintain_order=True):
+                parts.write(mission)
     shutil.copy(ROOT / "params.yaml", tmp_path / "params.yaml")
     monkeypatch.chdir(tmp_path)
 
@@ -54,6 +56,14 @@ def test_features_then_worldmodel_stage(tmp_path, monkeypatch):
     features_stage.main("sim")
     features_stage.main("real")
     sim = read_table("data/features/sim.parquet", "segments")
+    from pipeline.config import load_params                          # part by part = the whole table at once
+    from pipeline.symbols.features import sim_features
+
+    p = load_params("params.yaml", sections=("features", "scenarios", "expert"))
+    cfg = p.features.resolved(p.scenarios, p.expert.planner)
+    whole = sim_features(read_table("data/demos/trajectories", "trajectories"),
+                         missions.filter(pl.col("split") == cfg.split), obstacles, cfg)
+    assert sim.equals(whole) and len(list((tmp_path / "data/demos/trajectories").iterdir())) > 1
     real = read_table("data/features/real.parquet", "segments")
     assert real.height == 0                                          # no flights ingested
     n_legs = sum(len(order) + 1 for uavs in PLANS.values() for order in uavs.values())
