@@ -35,6 +35,16 @@ def _ingest(root, out, cache=None):
     return res, output_bytes(out)
 
 
+def _rewrite_same_stat(f):
+    """New bytes of the same size, and the old mtime put back."""
+    st = f.stat()
+    b = bytearray(f.read_bytes())
+    i = b.rindex(b"P-GPS")
+    b[i:i + 5] = b"ATTI_"
+    f.write_bytes(bytes(b))
+    os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns))
+
+
 def _check(tmp_path, root, cache, tag):
     """A cached run equals a from-scratch run of the same folder, byte for byte; returns the cached run's result."""
     res, got = _ingest(root, tmp_path / f"cached_{tag}", cache)
@@ -77,13 +87,7 @@ def test_incremental_ingest_reads_only_what_changed_and_equals_a_full_ingest(tmp
     res = _check(tmp_path, root, cache, "manifest_text")
     assert (res.n_cached, res.n_read) == (n_files, 0) and res.n_experiments_cached == n_exp - 1
 
-    f = root / "plain" / "f1.csv"                                                   # same size and mtime, new bytes
-    st = f.stat()
-    b = bytearray(f.read_bytes())
-    i = b.rindex(b"P-GPS")
-    b[i:i + 5] = b"ATTI_"
-    f.write_bytes(bytes(b))
-    os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns))
+    _rewrite_same_stat(root / "plain" / "f1.csv")                                   # same size and mtime, new bytes
     res = _check(tmp_path, root, cache, "same_stat")
     assert res.n_read == 1                                       # the write changed ctime, which cannot be set back
 
@@ -102,13 +106,7 @@ def test_a_file_changed_in_the_second_it_was_hashed_is_hashed_again(tmp_path):
     root = _tree(tmp_path / "flights")
     cache = tmp_path / "cache"
     _check(tmp_path, root, cache, "cold")
-    f = root / "plain" / "f1.csv"
-    st = f.stat()
-    b = bytearray(f.read_bytes())
-    i = b.rindex(b"P-GPS")
-    b[i:i + 5] = b"ATTI_"
-    f.write_bytes(bytes(b))
-    os.utime(f, ns=(st.st_atime_ns, st.st_mtime_ns))
+    _rewrite_same_stat(root / "plain" / "f1.csv")
     res = _check(tmp_path, root, cache, "racy")
     assert res.n_read == 1 and res.n_experiments_cached == 0   # everything was written within RACY_NS
 
