@@ -18,7 +18,8 @@ import pyarrow.parquet as pq
 from pipeline.errors import SchemaError
 from pipeline.schemas import check_version, schema, validate
 
-__all__ = ["atomic_path", "write_table", "read_table", "iter_parts", "scan_table", "table_parts", "TableParts", "write_json", "write_text", "write_npz",
+__all__ = ["atomic_path", "write_table", "read_table", "iter_parts", "scan_table", "table_parts", "TableParts",
+           "write_json", "write_text", "write_npz",
            "read_npz", "json_default", "PART_GLOB"]
 
 PART_GLOB = "part-*.parquet"   # the files of a partitioned table (a folder; read in name order)

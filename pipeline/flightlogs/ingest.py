@@ -35,8 +35,8 @@ from pipeline.flightlogs.visits import (
 from pipeline.io import atomic_path, json_default, write_table
 from pipeline.schemas import polars_schema
 
-__all__ = ["IngestResult", "FileReport", "ingest_experiments", "run_ingest", "write_report", "output_paths", "sha256_file", "empty_tables",
-           "TABLES"]
+__all__ = ["IngestResult", "FileReport", "ingest_experiments", "run_ingest", "write_report", "output_paths",
+           "sha256_file", "empty_tables", "TABLES"]
 
 TABLES = ("flights", "samples", "visits", "exp_targets", "pilot_plans")   # the stage's output tables
 log = logging.getLogger(__name__)
@@ -327,7 +327,8 @@ def _cached_experiment(exp: Experiment, config: IngestConfig, base: Path | None,
             "report": [r.as_dict(keep_none_flight=True) for r in report[r0:]],
             "report_json": [r.json_text() for r in report[r0:]],
             # a dwell target's z is NaN (null in the table): stored as None
-            "exp_targets": [(*t[:4], None if t[4] != t[4] else t[4], t[5]) for t in out["exp_targets"][at["exp_targets"]:]],
+            "exp_targets": [(*t[:4], None if t[4] != t[4] else t[4], t[5])
+                            for t in out["exp_targets"][at["exp_targets"]:]],
             **{name: out[name][at[name]:] for name in ("flights", "visits", "pilot_plans")}})
 
 

@@ -103,7 +103,8 @@ def _figures(seg: pl.DataFrame, table: pl.DataFrame, model, samples: pl.DataFram
     exp = table.filter(pl.col("flight_id") == fid)["experiment_id"][0]
     F.label_errors_figure(table, fid, fig["errors"])
     F.labels_figure(table, exp, fig["labels"], k)
-    path = predict_path(samples.filter(pl.col("flight_id") == fid), table.filter(pl.col("flight_id") == fid), protos, "forecast")
+    path = predict_path(samples.filter(pl.col("flight_id") == fid), table.filter(pl.col("flight_id") == fid), protos,
+                        "forecast")
     F.trajectory_figure(path, table, fid, fig["trajectory"])
 
 

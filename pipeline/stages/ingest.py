@@ -18,7 +18,8 @@ def main() -> None:
     sources = [(io.dep("raw/flights"), "")] + \
         ([(io.dep("interim/pilot_sim"), "pilot_sim/")] if cfg.include_pilot_sim else [])
     try:
-        res = run_ingest(sources, {n: io.out(f"flights/{p.name}") for n, p in output_paths("").items()}, io.out("ingest.json"), cfg,
+        outs = {n: io.out(f"flights/{p.name}") for n, p in output_paths("").items()}
+        res = run_ingest(sources, outs, io.out("ingest.json"), cfg,
                          base=Path.cwd(), progress=not progress_disabled())
     except PipelineError as e:  # only with ingest.strict: true
         logging.error("ingest.strict is true and a file was rejected: %s", printable(e))

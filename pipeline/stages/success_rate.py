@@ -2,7 +2,8 @@
 the mission-division, route, motion and completion levels; an unseen layout per experiment; local path
 prediction from the motion primitives (DESIGN §5.6).
 
-Reads  data/flights/{flights,exp_targets,pilot_plans}.parquet, data/flights/samples/ (partitioned), data/eval/belief.parquet,
+Reads  data/flights/{flights,exp_targets,pilot_plans}.parquet, data/flights/samples/ (partitioned),
+       data/eval/belief.parquet,
        reports/eval/belief.json (its headline letter errors go into the metrics row),
        models/gng/real.npz, models/worldmodel, data/scenarios/{missions,targets}.parquet (the model frame)
 Writes data/eval/success.parquet (one row per experiment), reports/metrics/real.json (the `dvc metrics` row),
