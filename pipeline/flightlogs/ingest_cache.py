@@ -44,6 +44,7 @@ import orjson
 from pipeline.errors import FlightLogError
 from pipeline.flightlogs.config import IngestConfig
 from pipeline.flightlogs.core import FlightMeta
+from pipeline.flightlogs.writer import link_or_copy
 from pipeline.io import atomic_path
 
 __all__ = ["IngestCache", "RACY_NS", "paused_gc"]
@@ -200,12 +201,7 @@ class IngestCache:
             tmp = dst + ".tmp"
             if os.path.lexists(tmp):
                 os.unlink(tmp)
-            try:
-                os.link(part, tmp)
-            except OSError:   # no hard links here: the cache keeps its own copy
-                import shutil
-
-                shutil.copyfile(part, tmp)
+            link_or_copy(part, tmp)   # no hard links here: the cache keeps its own copy
             os.replace(tmp, dst)
             st = os.stat(dst)
             stat = [st.st_size, st.st_mtime_ns]
