@@ -285,6 +285,7 @@ stages:
     - data/demos/plans
     - data/symbols/segments_sim.parquet
     - pipeline/__init__.py
+    - pipeline/batches.py
     - pipeline/config.py
     - pipeline/control/__init__.py
     - pipeline/control/field.py
@@ -335,6 +336,7 @@ stages:
     - pipeline/baselines/__init__.py
     - pipeline/baselines/common.py
     - pipeline/baselines/qlearning.py
+    - pipeline/batches.py
     - pipeline/config.py
     - pipeline/control/__init__.py
     - pipeline/control/context.py
@@ -394,6 +396,7 @@ stages:
     - models/qlearning/qtable.npz
     - pipeline/__init__.py
     - pipeline/baselines
+    - pipeline/batches.py
     - pipeline/config.py
     - pipeline/control
     - pipeline/errors.py
@@ -515,6 +518,7 @@ stages:
     - data/scenarios/missions.parquet
     - data/scenarios/targets.parquet
     - pipeline/__init__.py
+    - pipeline/batches.py
     - pipeline/config.py
     - pipeline/control
     - pipeline/errors.py
@@ -607,6 +611,7 @@ stages:
     - pipeline/baselines/insertion.py
     - pipeline/baselines/qlearning.py
     - pipeline/baselines/solvers.py
+    - pipeline/batches.py
     - pipeline/config.py
     - pipeline/control/__init__.py
     - pipeline/control/context.py

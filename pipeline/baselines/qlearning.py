@@ -30,6 +30,7 @@ import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 import polars as pl
@@ -41,7 +42,8 @@ from pipeline.expert.objective import obstacle_matrix
 from pipeline.io import read_npz, write_npz
 from pipeline.scenarios import MissionInstance, n_bucket
 
-__all__ = ["QLearningConfig", "QLearningModel", "QLearningPlanner", "train", "FORMAT"]
+__all__ = ["QLearningConfig", "QLearningModel", "QLearningPlanner", "train", "motion_windows",
+           "batched_motion_windows", "SEGMENT_COLUMNS", "FORMAT"]
 
 FORMAT = "flyinf-qlearning-1"
 
@@ -246,6 +248,9 @@ def _motion_state(threat: np.ndarray, heading_err_deg: np.ndarray, config: QLear
     return tb * (len(config.heading_bins) + 1) + hb
 
 
+SEGMENT_COLUMNS = ("mission_or_flight_id", "uav_id", "leg", "t0", "d_obs_min", "d_uav_min", "letter")  # what it reads
+
+
 def motion_windows(
     segments: pl.DataFrame,
     trajectories: pl.DataFrame,
@@ -286,6 +291,24 @@ def motion_windows(
         .select("threat", "heading_err", "letter")
         .drop_nulls()
     )
+
+
+def batched_motion_windows(segment_batches: Iterable[pl.DataFrame], trajectories: pl.LazyFrame, plans: pl.DataFrame,
+                           targets: pl.DataFrame, missions: pl.DataFrame) -> pl.DataFrame:
+    """:func:`motion_windows` a batch of whole missions at a time (bounded memory): ``segment_batches`` as
+    :func:`pipeline.batches.key_batches` gives them (in mission order), ``trajectories`` a lazy scan of which
+    only each batch's mission-id range is collected (a pushed-down filter: the parts and row groups holding
+    it). The same rows, in the same order, as one call on the whole tables."""
+    out = []
+    for seg in segment_batches:
+        ids = seg["mission_or_flight_id"].cast(pl.Int64, strict=False)
+        in_batch = pl.col("mission_id").is_between(ids.min(), ids.max())
+        tr = (trajectories.filter((pl.col("planner") == "expert") & in_batch)
+              .select("mission_id", "planner", "uav_id", "t", "x", "y", "vx", "vy").collect())
+        out.append(motion_windows(seg, tr, plans, targets, missions))
+    if out:
+        return pl.concat(out)
+    return pl.DataFrame(schema={"threat": pl.Float64, "heading_err": pl.Float64, "letter": pl.Int32})
 
 
 # --------------------------------------------------------------------------------------------- model
@@ -391,7 +414,9 @@ def train(
     qm = np.zeros((n_ms, K))
     if windows.height:
         st = _motion_state(windows["threat"].to_numpy(), windows["heading_err"].to_numpy(), config)
-        ids = np.array([wm.symbol_id("letter", int(x)) for x in windows["letter"].to_numpy()])
+        letters = windows["letter"].to_numpy()
+        uniq, inv = np.unique(letters, return_inverse=True)   # one dictionary lookup per distinct letter
+        ids = np.array([wm.symbol_id("letter", int(x)) for x in uniq], dtype=np.int64)[inv.ravel()]
         np.add.at(qm, (st, ids), 1.0)
     tot = qm.sum(axis=1, keepdims=True)
     qm = np.divide(qm, tot, out=np.zeros_like(qm), where=tot > 0)

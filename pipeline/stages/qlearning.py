@@ -12,7 +12,8 @@ import logging
 import numpy as np
 import polars as pl
 
-from pipeline.baselines.qlearning import motion_windows, train
+from pipeline.baselines.qlearning import SEGMENT_COLUMNS, batched_motion_windows, train
+from pipeline.batches import key_batches
 from pipeline.io import read_table, scan_table, write_json
 from pipeline.scenarios import missions_from_tables
 from pipeline.stages.common import setup, stage_io
@@ -32,15 +33,10 @@ def main() -> None:
         mid: [g["target_id"].to_list() for _, g in grp.sort("uav_id", "seq").group_by("uav_id", maintain_order=True)]
         for (mid,), grp in plans.group_by("mission_id")
     }
-    windows = motion_windows(
-        read_table(io.dep("segments_sim.parquet"), "segments"),
-        # only the columns motion_windows reads (a projected scan, not the whole table)
-        scan_table(io.dep("demos/trajectories"), "trajectories").filter(pl.col("planner") == "expert")
-        .select("mission_id", "planner", "uav_id", "t", "x", "y", "vx", "vy").collect(),
-        plans,
-        tabs["targets"],
-        tabs["missions"].filter(pl.col("split") == split),
-    )
+    windows = batched_motion_windows(
+        key_batches(io.dep("segments_sim.parquet"), "segments", "mission_or_flight_id", columns=SEGMENT_COLUMNS),
+        scan_table(io.dep("demos/trajectories"), "trajectories"), plans, tabs["targets"],
+        tabs["missions"].filter(pl.col("split") == split))
     model = train(
         train_ms, routes_of, windows, wm, p.qlearning, p.expert.planner, np.random.default_rng(p.qlearning.seed)
     )

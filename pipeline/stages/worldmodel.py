@@ -23,8 +23,8 @@ def main() -> None:
     demos = Demonstrations(missions=read_table(io.dep("missions.parquet"), "missions"),
                            targets=read_table(io.dep("targets.parquet"), "targets"),
                            plans=read_table(io.dep("demos/plans"), "plans"))
-    letters = read_table(io.dep("segments_sim.parquet"), "segments")
-    wm = WorldModel.fit(demos, letters, cfg)
+    # the letters are read in batches of whole missions (bounded memory at 100k demonstrations)
+    wm = WorldModel.fit(demos, io.dep("segments_sim.parquet"), cfg)
     wm.save(io.out("models/worldmodel"))
     worldmodel_figures(wm, io.out("worldmodel_a_qused_given_nbucket.png").parent, cfg.fig_top_k)
     metrics = summary(wm)

@@ -9,22 +9,28 @@ Input types (what :meth:`pipeline.worldmodel.WorldModel.fit` takes):
 """
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
+from typing import Iterable
 
 import numpy as np
 import polars as pl
 
+from pipeline.batches import GroupSpill
 from pipeline.symbols.features import group_reduce
 from pipeline.symbols.mission import mission_phrases, mission_words
 from pipeline.symbols.motion import motion_words
 from pipeline.symbols.route import route_words
 from pipeline.symbols.spatial import letter_label
 
-__all__ = ["Demonstrations", "SymbolTables", "symbolise", "LETTER_FEATURES"]
+__all__ = ["Demonstrations", "SymbolTables", "symbolise", "LETTER_FEATURES", "LETTER_COLUMNS"]
 
 # per-window features kept with every letter occurrence: the letter prototypes (mean features) of the
 # motion level, in physical units (DESIGN §5.4: a letter's speed and repulsive ratio define its primitive)
 LETTER_FEATURES = ("v", "psi_dot", "abs_psi_dot", "kappa", "rho", "d_obs_min", "d_uav_min")
+# the segments columns symbolise reads
+LETTER_COLUMNS = ("source", "mission_or_flight_id", "uav_id", "leg", "window", "t0", "t1", "v", "psi_dot", "kappa",
+                  "rho", "d_obs_min", "d_uav_min", "letter")
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,8 +45,9 @@ class SymbolTables:
     tours: pl.DataFrame      # mission_id, uav_id, mission_word, route_word, cost columns
     missions: pl.DataFrame   # mission_id, n_targets, q_used, nbucket, q_used_word, context, phrase, cost columns
     legs: pl.DataFrame       # mission_id, uav_id, leg, route_word, motion_word, cost columns
-    bigrams: pl.DataFrame    # prev, next (motion letters as strings)
-    letters: pl.DataFrame    # letter (as string) and its window's LETTER_FEATURES, one row per window
+    bigrams: pl.DataFrame    # prev, next (motion letters), count: how often next follows prev in a UAV's windows
+    letters: pl.DataFrame    # letter, count: how many windows carry each letter
+    letter_stats: pl.DataFrame   # letter, stat (one of LETTER_FEATURES), n, mean, std over the letter's windows
 
 
 def _wrap(e: pl.Expr) -> pl.Expr:
@@ -88,30 +95,47 @@ def _tour_costs(stops: pl.DataFrame) -> pl.DataFrame:
         balance=pl.col("length") / pl.col("mean_length")).drop("n_targets", "mean_length")
 
 
-def _legs(letters: pl.DataFrame, tours: pl.DataFrame, config) -> tuple[pl.DataFrame, pl.DataFrame, pl.DataFrame]:
-    seg = letters.filter((pl.col("source") == "sim") & pl.col("letter").is_not_null()).with_columns(
-        mission_id=pl.col("mission_or_flight_id").cast(pl.Int64, strict=False))
-    seg = seg.join(tours.select("mission_id", "uav_id"), on=["mission_id", "uav_id"], how="semi")
+def _legs(batches: Iterable[pl.DataFrame], tours: pl.DataFrame, config
+          ) -> tuple[pl.DataFrame, pl.DataFrame, pl.DataFrame, pl.DataFrame]:
+    """Legs, letter-bigram counts, letter counts and the letters' feature statistics, a batch of whole missions
+    at a time: what is kept is per leg, per letter and per letter pair; the per-window features go to a
+    :class:`~pipeline.batches.GroupSpill` on disk (bounded memory at any number of demonstrations)."""
     key = ["mission_id", "uav_id", "leg"]
-    words = motion_words(seg, config.motion_max_len, key=key)
-    stats = group_reduce(seg.with_columns(abs_psi_dot=pl.col("psi_dot").abs()), key, {
-        "_t0": ("t0", "min"), "_t1": ("t1", "max"), "v": ("v", "mean"), "abs_psi_dot": ("abs_psi_dot", "mean"),
-        "kappa": ("kappa", "mean"), "rho": ("rho", "mean"), "d_obs_min": ("d_obs_min", "min"),
-        "d_uav_min": ("d_uav_min", "min")}).with_columns(duration=pl.col("_t1") - pl.col("_t0")).drop("_t0", "_t1")
-    legs = (words.join(stats, on=key, how="left").join(tours.select("mission_id", "uav_id", "route_word"),
-                                                        on=["mission_id", "uav_id"], how="left")
-            .with_columns(pl.col("n_windows").cast(pl.Float64)).sort(key))
-    s = seg.sort("mission_id", "uav_id", "leg", "window")
-    s = s.with_columns(prev=pl.col("letter").shift(1).over("mission_id", "uav_id"))
-    bigrams = s.filter(pl.col("prev").is_not_null()).select(prev=pl.col("prev").cast(pl.Utf8),
-                                                            next=pl.col("letter").cast(pl.Utf8))
-    lets = s.select(pl.col("letter").cast(pl.Utf8), *[pl.col(c) for c in LETTER_FEATURES if c != "abs_psi_dot"],
-                    abs_psi_dot=pl.col("psi_dot").abs())
-    return legs, bigrams, lets
+    legs, pairs, counts = [], [], []
+    spill = GroupSpill("letter", LETTER_FEATURES)
+    for batch in batches:
+        seg = batch.filter((pl.col("source") == "sim") & pl.col("letter").is_not_null()).with_columns(
+            mission_id=pl.col("mission_or_flight_id").cast(pl.Int64, strict=False))
+        seg = seg.join(tours.select("mission_id", "uav_id"), on=["mission_id", "uav_id"], how="semi")
+        words = motion_words(seg, config.motion_max_len, key=key)
+        stats = group_reduce(seg.with_columns(abs_psi_dot=pl.col("psi_dot").abs()), key, {
+            "_t0": ("t0", "min"), "_t1": ("t1", "max"), "v": ("v", "mean"), "abs_psi_dot": ("abs_psi_dot", "mean"),
+            "kappa": ("kappa", "mean"), "rho": ("rho", "mean"), "d_obs_min": ("d_obs_min", "min"),
+            "d_uav_min": ("d_uav_min", "min")}).with_columns(duration=pl.col("_t1") - pl.col("_t0")).drop("_t0",
+                                                                                                          "_t1")
+        legs.append(words.join(stats, on=key, how="left"))
+        # windows in (mission, UAV, leg, window) order: batches come in mission order, so each letter's values
+        # reach the spill in the order of the whole sorted table (its statistics are then bit for bit those)
+        s = seg.sort("mission_id", "uav_id", "leg", "window")
+        s = s.with_columns(prev=pl.col("letter").shift(1).over("mission_id", "uav_id"))
+        pairs.append(s.filter(pl.col("prev").is_not_null()).group_by("prev", "letter").agg(count=pl.len())
+                     .rename({"letter": "next"}))
+        counts.append(s.group_by("letter").agg(count=pl.len()))
+        spill.add(s.with_columns(abs_psi_dot=pl.col("psi_dot").abs()))
+    legs = (pl.concat(legs).join(tours.select("mission_id", "uav_id", "route_word"), on=["mission_id", "uav_id"],
+                                 how="left").with_columns(pl.col("n_windows").cast(pl.Float64)).sort(key))
+    bigrams = pl.concat(pairs).group_by("prev", "next").agg(pl.col("count").sum().cast(pl.Int64)).sort("prev", "next")
+    letters = pl.concat(counts).group_by("letter").agg(pl.col("count").sum().cast(pl.Int64)).sort("letter")
+    letter_stats = spill.reduce().rename({"key": "letter"}).with_columns(pl.col("letter").cast(pl.Int32))
+    return legs, bigrams, letters, letter_stats
 
 
-def symbolise(demos: Demonstrations, letters: pl.DataFrame | None, config) -> SymbolTables:
-    """Every symbol occurrence of the demonstrations, with the per-occurrence cost statistics."""
+def symbolise(demos: Demonstrations, letters: pl.DataFrame | Iterable[pl.DataFrame] | None, config
+              ) -> SymbolTables:
+    """Every symbol occurrence of the demonstrations, with the per-occurrence cost statistics.
+
+    ``letters``: the lettered segments table, or an iterable of its row batches each holding whole missions
+    (:func:`pipeline.batches.key_batches` on ``mission_or_flight_id``: bounded memory), or None."""
     stops = _stops(demos, config)
     if stops.height == 0:
         raise ValueError(f"plans: no {config.planner!r} plan of a {config.split!r} mission; nothing to learn from")
@@ -122,10 +146,16 @@ def symbolise(demos: Demonstrations, letters: pl.DataFrame | None, config) -> Sy
     mcost = group_reduce(tours, ["mission_id"], {"total_length": ("length", "sum"), "max_length": ("length", "max")})
     per = per.join(mcost, on="mission_id").with_columns(
         dist_per_target=pl.col("total_length") / pl.col("n_targets")).sort("mission_id")
-    if letters is None or letters.height == 0:
-        empty = pl.DataFrame(schema={"prev": pl.Utf8, "next": pl.Utf8})
+    batches = [letters] if isinstance(letters, pl.DataFrame) else letters
+    if batches is not None:
+        batches = (b for b in batches if b.height)
+        first = next(batches, None)
+        batches = None if first is None else itertools.chain([first], batches)
+    if batches is None:
+        empty = pl.DataFrame(schema={"prev": pl.Int32, "next": pl.Int32, "count": pl.Int64})
         legs = pl.DataFrame(schema={"mission_id": pl.Int64, "uav_id": pl.Int32, "leg": pl.Int32,
                                     "route_word": pl.Utf8, "motion_word": pl.Utf8})
-        return SymbolTables(tours, per, legs, empty, pl.DataFrame(schema={"letter": pl.Utf8}))
-    legs, bigrams, lets = _legs(letters, tours, config)
-    return SymbolTables(tours, per, legs, bigrams, lets)
+        return SymbolTables(tours, per, legs, empty, pl.DataFrame(schema={"letter": pl.Int32, "count": pl.Int64}),
+                            pl.DataFrame(schema={"letter": pl.Int32, "stat": pl.Utf8, "n": pl.Int64,
+                                                 "mean": pl.Float64, "std": pl.Float64}))
+    return SymbolTables(tours, per, *_legs(batches, tours, config))

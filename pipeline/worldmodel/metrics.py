@@ -105,7 +105,10 @@ def coverage(wm, held_out) -> dict[str, float]:
     if g.height:
         out["motion"] = share("motion", g["motion_word"])
         out["motion_given_route"] = pair_share("route", "motion", g["route_word"], g["motion_word"])
-        out["letter"] = share("letter", held_out.letters["letter"])
+        lc = held_out.letters   # one row per letter with its window count
+        known = np.array([wm.symbol_id("letter", int(x)) != 0 for x in lc["letter"].to_list()], dtype=bool)
+        n = int(lc["count"].sum())
+        out["letter"] = float(lc["count"].to_numpy()[known].sum() / n) if n else float("nan")
     return out
 
 

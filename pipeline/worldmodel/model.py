@@ -34,17 +34,21 @@ from typing import Any, Iterable
 
 import numpy as np
 import polars as pl
+import pyarrow.parquet as pq
 from scipy import sparse
+
+from pipeline.batches import BATCH_ROWS, column_chunks, key_batches
 
 from pipeline.errors import SchemaError
 from pipeline.io import read_npz, read_table, write_json, write_npz, write_table
-from pipeline.schemas import polars_schema
+from pipeline.schemas import polars_schema, schema
 from pipeline.symbols.features import group_reduce
 from pipeline.symbols.mission import context_key, mission_word, nbucket_key
 from pipeline.symbols.motion import motion_word
 from pipeline.symbols.route import route_word
 from pipeline.worldmodel.config import WorldModelConfig
 from pipeline.worldmodel.demos import (
+    LETTER_COLUMNS,
     LETTER_FEATURES,
     Demonstrations,
     SymbolTables,
@@ -74,10 +78,15 @@ _DICT_SCHEMA, _COST_SCHEMA = polars_schema("wm_dictionaries"), polars_schema("wm
 
 
 # --------------------------------------------------------------------------------------------- building
-def _dictionary(words: pl.Series) -> pl.DataFrame:
-    """id 0 = ∅ (count 0), then words by decreasing count, ties in lexicographic order."""
-    vc = (pl.DataFrame({"word": words.cast(pl.Utf8)}).group_by("word").agg(count=pl.len().cast(pl.Int64))
-          .sort(["count", "word"], descending=[True, False]))
+def _dictionary(words: pl.Series, counts: pl.Series | None = None) -> pl.DataFrame:
+    """id 0 = ∅ (count 0), then words by decreasing count, ties in lexicographic order. ``counts``: how often
+    each of ``words`` occurs (the words then distinct), default once per entry. Counted before the words
+    become strings: no string per occurrence (35 M letter windows at 100k demonstrations)."""
+    if counts is None:
+        vc = pl.DataFrame({"word": words}).group_by("word").agg(count=pl.len().cast(pl.Int64))
+    else:
+        vc = pl.DataFrame({"word": words, "count": counts.cast(pl.Int64)})
+    vc = vc.with_columns(pl.col("word").cast(pl.Utf8)).sort(["count", "word"], descending=[True, False])
     if vc.filter(pl.col("word") == NOVELTY).height:
         raise ValueError(f"the novelty symbol {NOVELTY!r} cannot be a demonstrated word")
     d = pl.concat([pl.DataFrame({"word": [NOVELTY], "count": [0]}, schema={"word": pl.Utf8, "count": pl.Int64}), vc])
@@ -90,10 +99,13 @@ def _ids(dictionary: pl.DataFrame, words: pl.Series) -> np.ndarray:
     return m["id"].fill_null(NOVELTY_ID).to_numpy().astype(np.int64)
 
 
-def _pair_counts(dsrc: pl.DataFrame, ddst: pl.DataFrame, src: pl.Series, dst: pl.Series) -> sparse.csr_array:
-    """Sparse (K_src, K_dst) int64 counts of the (src, dst) occurrence pairs."""
+def _pair_counts(dsrc: pl.DataFrame, ddst: pl.DataFrame, src: pl.Series, dst: pl.Series,
+                 n: pl.Series | None = None) -> sparse.csr_array:
+    """Sparse (K_src, K_dst) int64 counts of the (src, dst) occurrence pairs (``n``: how often each pair
+    occurs, default once)."""
     r, c = _ids(dsrc, src), _ids(ddst, dst)
-    return _csr(np.ones(len(r), dtype=np.int64), r, c, (dsrc.height, ddst.height))
+    v = np.ones(len(r), dtype=np.int64) if n is None else n.to_numpy().astype(np.int64)
+    return _csr(v, r, c, (dsrc.height, ddst.height))
 
 
 def _csr(values, rows, cols, shape) -> sparse.csr_array:
@@ -104,35 +116,68 @@ def _csr(values, rows, cols, shape) -> sparse.csr_array:
     return m
 
 
-def _cost_table(level: str, dictionary: pl.DataFrame, occ: pl.DataFrame, word_col: str) -> pl.DataFrame:
-    stats = [s for s in COST_STATS.get(level, ()) if s in occ.columns]
-    if not stats or occ.height == 0:
+def _cost_stats(occ: pl.DataFrame, word_col: str, stats) -> pl.DataFrame:
+    """``word, stat, n, mean, std`` of each statistic over each word's occurrences (nulls left out)."""
+    return pl.concat([
+        group_reduce(occ.select(pl.col(word_col).alias("word"), pl.col(s).cast(pl.Float64).alias("value"))
+                     .drop_nulls("value"), ["word"], {"n": ("value", "count"), "mean": ("value", "mean"),
+                                                     "std": ("value", "std")}).with_columns(stat=pl.lit(s))
+        for s in stats])
+
+
+def _cost_table(level: str, dictionary: pl.DataFrame, occ: pl.DataFrame | None, word_col: str,
+                agg: pl.DataFrame | None = None) -> pl.DataFrame:
+    """The ``wm_costs`` rows of a level from its occurrences ``occ``, or from their statistics ``agg``
+    (``word, stat, n, mean, std``, as :func:`_cost_stats` gives them)."""
+    if agg is None:
+        stats = [s for s in COST_STATS.get(level, ()) if s in occ.columns]
+        if not stats or occ.height == 0:
+            return pl.DataFrame(schema=_COST_SCHEMA)
+        agg = _cost_stats(occ, word_col, stats)   # one statistic at a time, no long table
+    if agg.height == 0:
         return pl.DataFrame(schema=_COST_SCHEMA)
-    long = occ.select(pl.col(word_col).alias("word"), *[pl.col(s).cast(pl.Float64) for s in stats]).unpivot(
-        index="word", variable_name="stat", value_name="value").drop_nulls("value")
-    agg = group_reduce(long, ["word", "stat"], {"n": ("value", "count"), "mean": ("value", "mean"),
-                                                "std": ("value", "std")})
-    out = agg.join(dictionary.select("word", "id"), on="word").with_columns(level=pl.lit(level))
+    out = (agg.with_columns(pl.col("word").cast(pl.Utf8)).join(dictionary.select("word", "id"), on="word")
+           .with_columns(level=pl.lit(level)))
     return out.select(*_COST_SCHEMA).cast(_COST_SCHEMA).sort("id", "stat")
+
+
+def _digest_column(h, column: str, chunks: Iterable[pl.Series]) -> None:
+    """A column's values into ``h``, fed chunk by chunk with the bytes the whole column gives: strings joined
+    by ``\x1f`` (null as ``\x00``), anything else as float64 (null as NaN)."""
+    h.update(column.encode())
+    first = True
+    for s in chunks:
+        if not s.len():
+            continue
+        if s.dtype == pl.Utf8:
+            h.update(("" if first else "\x1f").encode() + "\x1f".join(s.fill_null("\x00").to_list()).encode())
+        else:
+            h.update(s.cast(pl.Float64).fill_null(np.nan).to_numpy().tobytes())
+        first = False
 
 
 def _frame_digest(h, name: str, df: pl.DataFrame) -> None:
     h.update(f"<{name}:{df.height}>".encode())
     for c in df.columns:
-        h.update(c.encode())
-        s = df[c]
-        if s.dtype == pl.Utf8:
-            h.update("\x1f".join(s.fill_null("\x00").to_list()).encode())
-        else:
-            h.update(s.cast(pl.Float64).fill_null(np.nan).to_numpy().tobytes())
+        _digest_column(h, c, (df[c].slice(i, BATCH_ROWS) for i in range(0, df.height, BATCH_ROWS)))
 
 
-def input_hash(demos: Demonstrations, letters: pl.DataFrame | None, config: WorldModelConfig) -> str:
-    """sha256 of the training inputs (missions, targets, plans, letters) and the config."""
+def _file_digest(h, name: str, path: Path, table: str) -> None:
+    """:func:`_frame_digest` of ``read_table(path, table)``, read a column at a time (bounded memory)."""
+    h.update(f"<{name}:{pq.ParquetFile(path).metadata.num_rows}>".encode())
+    for c in schema(table).names:
+        _digest_column(h, c, column_chunks(path, table, c))
+
+
+def input_hash(demos: Demonstrations, letters: pl.DataFrame | Path | None, config: WorldModelConfig) -> str:
+    """sha256 of the training inputs (missions, targets, plans, letters) and the config. ``letters``: a
+    segments DataFrame or the path of a segments Parquet file (the same digest, read a column at a time)."""
     h = hashlib.sha256()
     for name in ("missions", "targets", "plans"):
         _frame_digest(h, name, getattr(demos, name))
-    if letters is not None:
+    if isinstance(letters, Path):
+        _file_digest(h, "letters", letters, "segments")
+    elif letters is not None:
         _frame_digest(h, "letters", letters)
     h.update(json.dumps(asdict(config), sort_keys=True).encode())
     return h.hexdigest()
@@ -178,15 +223,21 @@ class WorldModel:
 
     # ----------------------------------------------------------------------------------------- fit
     @classmethod
-    def fit(cls, demonstrations: Demonstrations, letters: pl.DataFrame | None,
+    def fit(cls, demonstrations: Demonstrations, letters: pl.DataFrame | str | Path | None,
             config: WorldModelConfig = WorldModelConfig()) -> "WorldModel":
         """Learn the model from expert demonstrations.
 
         ``demonstrations``: :class:`Demonstrations` (missions, targets, plans tables).
-        ``letters``: the ``segments`` table with motion letters (``data/symbols/segments_sim.parquet``),
-        or None — the motion and letter levels then hold only ∅.
+        ``letters``: the ``segments`` table with motion letters, or the path of that table
+        (``data/symbols/segments_sim.parquet``: read in batches of whole missions, bounded memory; the same
+        model), or None — the motion and letter levels then hold only ∅.
         """
-        sym = symbolise(demonstrations, letters, config)
+        if isinstance(letters, (str, Path)):
+            letters = Path(letters)
+            batches = key_batches(letters, "segments", "mission_or_flight_id", columns=LETTER_COLUMNS)
+        else:
+            batches = letters
+        sym = symbolise(demonstrations, batches, config)
         return cls.from_symbols(sym, config, input_hash(demonstrations, letters, config))
 
     @classmethod
@@ -194,8 +245,9 @@ class WorldModel:
         m, t, g = sym.missions, sym.tours, sym.legs
         occurrences = {"nbucket": m["nbucket"], "q_used": m["q_used_word"], "context": m["context"],
                        "phrase": m["phrase"], "mission": t["mission_word"], "route": t["route_word"],
-                       "motion": g["motion_word"], "letter": sym.letters["letter"]}
+                       "motion": g["motion_word"]}
         dicts = {k: _dictionary(v) for k, v in occurrences.items()}
+        dicts["letter"] = _dictionary(sym.letters["letter"], sym.letters["count"])
         ctx_of_tour = t.select("mission_id").join(m.select("mission_id", "context"), on="mission_id", how="left",
                                                   maintain_order="left")["context"]
         pair_data = {("nbucket", "q_used"): (m["nbucket"], m["q_used_word"]),
@@ -203,17 +255,18 @@ class WorldModel:
                      ("context", "phrase"): (m["context"], m["phrase"]),
                      ("mission", "route"): (t["mission_word"], t["route_word"]),
                      ("route", "motion"): (g["route_word"], g["motion_word"]),
-                     ("letter", "letter"): (sym.bigrams["prev"], sym.bigrams["next"])}
+                     ("letter", "letter"): (sym.bigrams["prev"], sym.bigrams["next"], sym.bigrams["count"])}
         pairs = {(s, d): _pair_counts(dicts[s], dicts[d], *pair_data[(s, d)]) for s, d in PAIRS}
         costs = pl.concat([_cost_table("mission", dicts["mission"], t, "mission_word"),
                            _cost_table("route", dicts["route"], t, "route_word"),
                            _cost_table("motion", dicts["motion"], g, "motion_word"),
                            _cost_table("phrase", dicts["phrase"], m, "phrase"),
                            _cost_table("context", dicts["context"], m, "context"),
-                           _cost_table("letter", dicts["letter"], sym.letters, "letter")])
+                           _cost_table("letter", dicts["letter"], None, "letter",
+                                       sym.letter_stats.rename({"letter": "word"}))])
         meta = {"schema_version": SCHEMA_VERSION, "input_hash": digest, "config": asdict(config),
                 "n_missions": m.height, "n_tours": t.height, "n_legs": g.height,
-                "n_windows": sym.letters.height}
+                "n_windows": int(sym.letters["count"].sum())}
         return cls(config, dicts, pairs, costs, meta)
 
     # ----------------------------------------------------------------------------------------- queries

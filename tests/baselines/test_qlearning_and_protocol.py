@@ -40,6 +40,7 @@ def qmodel(small_world, tmp_path_factory):
         GNGConfig(max_nodes=24, utility_moves=5).estimator("sim"),
     )
     win = motion_windows(lettered, out["trajectories"], out["plans"], tabs["targets"], tabs["missions"])
+
     def fit():
         return train(
             missions, _routes_of(out["plans"]), win, wm, QLearningConfig(episodes=300), ECFG, np.random.default_rng(0)
@@ -47,11 +48,11 @@ def qmodel(small_world, tmp_path_factory):
 
     model = fit()
     path = model.save(tmp_path_factory.mktemp("q") / "qtable.npz")
-    return model, path, win, fit
+    return model, path, win, fit, (lettered, out, tabs)
 
 
 def test_q_tables_round_trip_without_pickle(qmodel):
-    model, path, win, _ = qmodel
+    model, path, win, _, _ = qmodel
     with np.load(path, allow_pickle=False) as z:
         assert set(z.files) == {"q_route", "pi_expert", "q_motion", "header"}
     back = QLearningModel.load(path)
@@ -63,7 +64,7 @@ def test_q_tables_round_trip_without_pickle(qmodel):
 
 
 def test_training_again_writes_a_byte_identical_table(qmodel, tmp_path):
-    _, path, _, fit = qmodel
+    _, path, _, fit, _ = qmodel
     again = fit().save(tmp_path / "again.npz")
     assert again.read_bytes() == path.read_bytes()   # nothing run-dependent (e.g. a wall time) in the file
 
@@ -117,3 +118,23 @@ def test_every_baseline_flies_a_mission_with_a_new_target(name, qmodel, small_wo
     assert res.inside_obstacle_s == 0.0
     if name == "qlearning":
         assert res.n_decisions > 0  # its motion level flew
+
+
+@pytest.mark.parametrize("batch_rows", [1, 50, 1 << 20])
+def test_batched_motion_windows_equal_the_whole_table_call(qmodel, tmp_path, batch_rows):
+    """The stage's path: segments a batch of whole missions at a time, trajectories a lazy scan of a
+    partitioned table filtered to each batch's missions -- the same windows in the same order."""
+    from pipeline.baselines.qlearning import SEGMENT_COLUMNS, batched_motion_windows
+    from pipeline.batches import key_batches
+    from pipeline.io import TableParts, scan_table, write_table
+
+    _, _, win, _, (lettered, out, tabs) = qmodel
+    seg_path = write_table(lettered, tmp_path / "segments_sim.parquet", "segments")
+    tr = out["trajectories"].sort("mission_id")
+    with TableParts(tmp_path / "trajectories", "trajectories") as parts:
+        for (_,), g in tr.group_by("mission_id", maintain_order=True):
+            parts.write(g)
+    got = batched_motion_windows(
+        key_batches(seg_path, "segments", "mission_or_flight_id", columns=SEGMENT_COLUMNS, batch_rows=batch_rows),
+        scan_table(tmp_path / "trajectories", "trajectories"), out["plans"], tabs["targets"], tabs["missions"])
+    assert got.height > 0 and got.equals(win)

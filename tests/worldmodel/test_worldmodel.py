@@ -262,3 +262,25 @@ def test_plan_with_unknown_target_is_a_clear_error():
                                           "target_id": [77]}).cast(plans.schema)])
     with pytest.raises(ValueError, match="mission 0 target 77"):
         WorldModel.fit(Demonstrations(missions, targets, bad), seg, CFG)
+
+
+@pytest.mark.parametrize("batch_rows", [1, 5, 1 << 20])
+def test_fit_from_the_file_in_batches_equals_the_in_memory_fit(tmp_path, monkeypatch, batch_rows):
+    """The stage's path (the letters file, read a batch of whole missions at a time, the letter features
+    spilled to disk) gives the model of the in-memory fit, byte for byte once saved."""
+    import functools
+
+    from pipeline.batches import key_batches
+    from pipeline.worldmodel import model as wm_model
+
+    missions, targets, plans, seg = _tables()
+    path = write_table(seg, tmp_path / "segments_sim.parquet", "segments")
+    monkeypatch.setattr(wm_model, "key_batches", functools.partial(key_batches, batch_rows=batch_rows))
+    demos = Demonstrations(missions, targets, plans)
+    a = WorldModel.fit(demos, seg, CFG)
+    b = WorldModel.fit(demos, path, CFG)
+    assert b.equals(a) and b.meta["input_hash"] == a.meta["input_hash"]
+    a.save(tmp_path / "a")
+    b.save(tmp_path / "b")
+    for f in ("dictionaries.parquet", "costs.parquet", "matrices.npz", "meta.json"):
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
