@@ -120,6 +120,7 @@ stages:
     - data/scenarios/missions.parquet
     - data/scenarios/obstacles.parquet
     - pipeline/__init__.py
+    - pipeline/batches.py
     - pipeline/config.py
     - pipeline/control/__init__.py
     - pipeline/control/field.py
@@ -159,6 +160,7 @@ stages:
     deps:
     - data/features/sim.parquet
     - pipeline/__init__.py
+    - pipeline/batches.py
     - pipeline/config.py
     - pipeline/control/__init__.py
     - pipeline/control/field.py
@@ -206,6 +208,7 @@ stages:
     - data/flights/samples
     - data/flights/flights.parquet
     - pipeline/__init__.py
+    - pipeline/batches.py
     - pipeline/config.py
     - pipeline/control/__init__.py
     - pipeline/control/field.py
@@ -236,6 +239,7 @@ stages:
     deps:
     - data/features/real.parquet
     - pipeline/__init__.py
+    - pipeline/batches.py
     - pipeline/config.py
     - pipeline/control/__init__.py
     - pipeline/control/field.py

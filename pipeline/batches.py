@@ -17,10 +17,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipeline.errors import SchemaError
-from pipeline.io import scan_table, table_parts
+from pipeline.io import atomic_path, scan_table, table_parts
 from pipeline.schemas import schema, validate
 
-__all__ = ["key_batches", "column_chunks", "BATCH_ROWS"]
+__all__ = ["key_batches", "row_batches", "column_chunks", "TableWriter", "GroupSpill", "BATCH_ROWS"]
 
 BATCH_ROWS = 1 << 20   # rows read at a time (~100 MB of a segments batch)
 
@@ -41,6 +41,13 @@ def _batches(path, name: str, columns: Sequence[str], batch_rows: int) -> Iterat
                 t = validate(pa.Table.from_batches([rb]), sub, where=f"{f} (rows from {start})")
                 yield str(f), start, pl.from_arrow(t)
             start += rb.num_rows
+
+
+def row_batches(path: str | Path, name: str, columns: Sequence[str] | None = None,
+                batch_rows: int = BATCH_ROWS) -> Iterator[pl.DataFrame]:
+    """Table ``name`` at ``path`` (a file or a partitioned folder) ``batch_rows`` rows at a time, in order."""
+    for _, _, df in _batches(path, name, list(columns or schema(name).names), batch_rows):
+        yield df
 
 
 def key_batches(path: str | Path, name: str, key: str, columns: Sequence[str] | None = None,
@@ -86,6 +93,57 @@ def column_chunks(path: str | Path, name: str, column: str, batch_rows: int = BA
     """One column of table ``name``, in row order, ``batch_rows`` values at a time."""
     for _, _, df in _batches(path, name, [column], batch_rows):
         yield df[column]
+
+
+class TableWriter:
+    """One Parquet file of table ``name`` written a batch at a time (bounded memory), atomically (a temporary
+    file renamed onto ``path`` at a clean exit, removed on an error), in row groups of ``row_group_rows`` rows
+    as :func:`pipeline.io.write_table` cuts them. Every batch is validated against the schema.
+
+        with TableWriter(path, "segments") as w:
+            for part in parts:
+                w.write(features_of(part))
+    """
+
+    def __init__(self, path: str | Path, name: str, row_group_rows: int = 1 << 20):
+        self.path, self.name, self.row_group_rows = Path(path), name, row_group_rows
+        self.n_rows = 0
+        self._buf: list[pa.Table] = []
+        self._n_buf = 0
+
+    def __enter__(self):
+        self._ctx = atomic_path(self.path, ".parquet")
+        tmp = self._ctx.__enter__()
+        self._writer = pq.ParquetWriter(tmp, schema(self.name), compression="zstd", write_statistics=True)
+        return self
+
+    def write(self, data: pl.DataFrame | pa.Table) -> None:
+        t = validate(data.to_arrow() if isinstance(data, pl.DataFrame) else data, self.name,
+                     where=f"{self.path} (rows from {self.n_rows})")
+        self.n_rows += t.num_rows
+        self._buf.append(t)
+        self._n_buf += t.num_rows
+        while self._n_buf >= self.row_group_rows:
+            self._flush(self.row_group_rows)
+
+    def _flush(self, n: int) -> None:
+        t = pa.concat_tables(self._buf)
+        self._writer.write_table(t.slice(0, n), row_group_size=n)
+        rest = t.slice(n)
+        self._buf, self._n_buf = [rest], rest.num_rows
+
+    def __exit__(self, *exc):
+        try:
+            if exc[0] is None:
+                if self._n_buf:
+                    self._flush(self._n_buf)
+                elif not self.n_rows:   # an empty table still has its schema
+                    self._writer.write_table(schema(self.name).empty_table())
+            self._writer.close()
+        except BaseException as e:
+            self._ctx.__exit__(type(e), e, e.__traceback__)
+            raise
+        return self._ctx.__exit__(*exc)
 
 
 class GroupSpill:

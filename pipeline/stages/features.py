@@ -14,6 +14,7 @@ from pathlib import Path
 
 import polars as pl
 
+from pipeline.batches import TableWriter
 from pipeline.io import iter_parts, read_table, write_table
 from pipeline.stages.common import setup, source_arg, stage_io
 from pipeline.symbols.features import flight_features, sim_features
@@ -29,11 +30,15 @@ def main(source: str = "sim") -> None:
         cfg = p.features.resolved(p.scenarios, p.expert.planner)  # distance clips = the RF influence distances
         missions = read_table(io.dep("missions.parquet"), "missions").filter(pl.col("split") == cfg.split)
         obstacles = read_table(io.dep("obstacles.parquet"), "obstacles")
-        # part by part (every part holds whole missions, in mission order): one part of trajectories in memory
-        sim = pl.concat([sim_features(part, missions, obstacles, cfg)
-                         for part in iter_parts(io.dep("demos/trajectories"), "trajectories")])
-        write_table(sim, io.out("sim.parquet"), "segments")
-        logging.info("sim: %d windows of %d missions", sim.height, sim["mission_or_flight_id"].n_unique())
+        # part by part (every part holds whole missions, in mission order): one part of trajectories and its
+        # windows in memory, written as they come
+        n_missions = 0
+        with TableWriter(io.out("sim.parquet"), "segments") as out:
+            for part in iter_parts(io.dep("demos/trajectories"), "trajectories"):
+                sim = sim_features(part, missions, obstacles, cfg)
+                out.write(sim)
+                n_missions += sim["mission_or_flight_id"].n_unique()
+        logging.info("sim: %d windows of %d missions", out.n_rows, n_missions)
         return
     cfg = setup("features_real", ("features",)).features
     samples = _optional(io.dep("flights/samples"), "samples")

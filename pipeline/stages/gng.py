@@ -14,7 +14,8 @@ from __future__ import annotations
 import logging
 import sys
 
-from pipeline.io import read_table, write_json, write_table
+from pipeline.batches import TableWriter, row_batches
+from pipeline.io import scan_table, write_json
 from pipeline.stages.common import setup, source_arg, stage_io
 from pipeline.symbols.features import REAL_FEATURES, SIM_FEATURES
 from pipeline.symbols.gng import fit_letters, save_gng
@@ -28,10 +29,15 @@ def main(source: str = "sim") -> None:
     io = stage_io(f"gng_{source}")
     path = io.dep(f"features/{source}.parquet")
     columns = FEATURES_OF[source]
-    segments = read_table(path, "segments")
-    model, lettered, summary = fit_letters(segments, columns, cfg.estimator(source), where=path)
+    # fitted on the feature columns alone; the other columns are copied through a batch at a time
+    features = scan_table(path, "segments").select(columns).collect()
+    model, lettered, summary = fit_letters(features, columns, cfg.estimator(source), where=path)
     save_gng(model, io.out(f"gng/{source}.npz"), feature_names=columns)
-    write_table(lettered, io.out(f"segments_{source}.parquet"), "segments")
+    letter = lettered["letter"]
+    del features, lettered
+    with TableWriter(io.out(f"segments_{source}.parquet"), "segments") as out:
+        for batch in row_batches(path, "segments"):
+            out.write(batch.with_columns(letter=letter.slice(out.n_rows, batch.height)))
     write_json(summary, io.out(f"gng_{source}.json"))
     if summary["fitted"]:
         logging.info("%s: %d windows -> %d nodes, %d edges, quantisation error %.4f (standardised)", source,

@@ -102,3 +102,33 @@ def test_group_spill_equals_group_reduce_bit_for_bit(tmp_path):
 
 def key_batches_of(df: pl.DataFrame, n: int):
     return [df.slice(i, n) for i in range(0, df.height, n)]
+
+
+def test_table_writer_writes_batches_as_one_table_in_row_groups(tmp_path):
+    import pyarrow.parquet as pq
+
+    from pipeline.batches import TableWriter, row_batches
+
+    seg = _segments([30, 40, 50], seed=4)
+    with TableWriter(tmp_path / "s.parquet", "segments", row_group_rows=25) as w:
+        for i in range(0, seg.height, 17):
+            w.write(seg.slice(i, 17))
+    assert w.n_rows == seg.height and read_table(tmp_path / "s.parquet", "segments").equals(seg)
+    assert [pq.ParquetFile(tmp_path / "s.parquet").metadata.row_group(i).num_rows for i in range(5)] == [25] * 4 + [20]
+    assert pl.concat(list(row_batches(tmp_path / "s.parquet", "segments", batch_rows=10))).equals(seg)
+    with TableWriter(tmp_path / "e.parquet", "segments"):
+        pass
+    assert read_table(tmp_path / "e.parquet", "segments").height == 0
+
+
+def test_table_writer_leaves_nothing_on_an_error_and_keeps_the_old_file(tmp_path):
+    from pipeline.batches import TableWriter
+
+    seg = _segments([5, 5])
+    path = write_table(seg, tmp_path / "s.parquet", "segments")
+    with pytest.raises(SchemaError, match=r"s.parquet \(rows from 10\).*uav_id"):
+        with TableWriter(path, "segments", row_group_rows=4) as w:
+            w.write(seg)
+            w.write(seg.with_columns(uav_id=pl.lit(None, dtype=pl.Int32)))
+    assert read_table(path, "segments").equals(seg)
+    assert [p.name for p in tmp_path.iterdir()] == ["s.parquet"]
