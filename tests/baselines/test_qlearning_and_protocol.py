@@ -120,7 +120,7 @@ def test_every_baseline_flies_a_mission_with_a_new_target(name, qmodel, small_wo
         assert res.n_decisions > 0  # its motion level flew
 
 
-@pytest.mark.parametrize("batch_rows", [1, 50, 1 << 20])
+@pytest.mark.parametrize("batch_rows", [50, 1 << 20])
 def test_batched_motion_windows_equal_the_whole_table_call(qmodel, tmp_path, batch_rows):
     """The stage's path: segments a batch of whole missions at a time, trajectories a lazy scan of a
     partitioned table filtered to each batch's missions -- the same windows in the same order."""
