@@ -198,6 +198,7 @@ stages:
     - gng.refine
     - gng.utility_moves
     - gng.random_state
+    - gng.max_fit_samples
     outs:
     - models/gng/sim.npz
     - data/symbols/segments_sim.parquet
@@ -277,6 +278,7 @@ stages:
     - gng.refine
     - gng.utility_moves
     - gng.random_state
+    - gng.max_fit_samples
     outs:
     - models/gng/real.npz
     - data/symbols/segments_real.parquet
@@ -472,6 +474,7 @@ stages:
     - data/flights/flights.parquet
     - data/flights/samples
     - pipeline/__init__.py
+    - pipeline/batches.py
     - pipeline/config.py
     - pipeline/control/__init__.py
     - pipeline/control/field.py

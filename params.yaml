@@ -95,6 +95,7 @@ gng:                     # Growing Neural Gas motion letters (Fritzke 1995), sta
   refine: 15             # batch Lloyd iterations (per call) after the online passes; 0 = pure Fritzke GNG
   utility_moves: 30      # LBG-U rounds moving lowest-utility nodes into the highest-error cells (0 = off)
   random_state: 0        # seed of the initial nodes and of the sample order
+  max_fit_samples: 2000000  # fit on a uniform sample of this many windows when there are more (bounded memory)
 
 pilot_sim:               # synthetic human-piloted indoor flights (AirData CSV + manifest), labelled synthetic
   seed: 31               # root seed of the arena, allocations and pilot noise

@@ -2,7 +2,7 @@
 column at a time.
 
 A stage that reduces a table group by group (a mission's windows, a UAV's letters) reads it with
-:func:`key_batches` and holds one batch; a digest over whole columns reads them with :func:`column_chunks`.
+:func:`key_batches` and holds one batch; a digest over whole columns reads them one at a time with :func:`row_batches`.
 Both check each file's schema as :func:`pipeline.io.read_table` does and validate every batch they yield (types,
 nulls), so what they return equals slices of ``read_table(path, name)``.
 """
@@ -17,10 +17,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipeline.errors import SchemaError
-from pipeline.io import atomic_path, scan_table, table_parts
+from pipeline.io import PARQUET_OPTIONS, atomic_path, scan_table, table_parts
 from pipeline.schemas import schema, validate
 
-__all__ = ["key_batches", "row_batches", "column_chunks", "TableWriter", "GroupSpill", "BATCH_ROWS"]
+__all__ = ["key_batches", "row_batches", "n_rows", "TableWriter", "GroupSpill", "BATCH_ROWS"]
 
 BATCH_ROWS = 1 << 20   # rows read at a time (~100 MB of a segments batch)
 
@@ -89,10 +89,9 @@ def key_batches(path: str | Path, name: str, key: str, columns: Sequence[str] | 
         yield carry if ready is None else pl.concat([ready, carry])
 
 
-def column_chunks(path: str | Path, name: str, column: str, batch_rows: int = BATCH_ROWS) -> Iterator[pl.Series]:
-    """One column of table ``name``, in row order, ``batch_rows`` values at a time."""
-    for _, _, df in _batches(path, name, [column], batch_rows):
-        yield df[column]
+def n_rows(path: str | Path, name: str) -> int:
+    """Number of rows of table ``name`` at ``path`` (a file or a partitioned folder), from the Parquet footers."""
+    return sum(pq.ParquetFile(f).metadata.num_rows for f in _files(path, name))
 
 
 class TableWriter:
@@ -114,7 +113,7 @@ class TableWriter:
     def __enter__(self):
         self._ctx = atomic_path(self.path, ".parquet")
         tmp = self._ctx.__enter__()
-        self._writer = pq.ParquetWriter(tmp, schema(self.name), compression="zstd", write_statistics=True)
+        self._writer = pq.ParquetWriter(tmp, schema(self.name), **PARQUET_OPTIONS)
         return self
 
     def write(self, data: pl.DataFrame | pa.Table) -> None:

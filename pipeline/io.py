@@ -20,8 +20,9 @@ from pipeline.schemas import check_version, schema, validate
 
 __all__ = ["atomic_path", "write_table", "read_table", "iter_parts", "scan_table", "table_parts", "TableParts",
            "write_json", "write_text", "write_npz",
-           "read_npz", "json_default", "PART_GLOB"]
+           "read_npz", "json_default", "PART_GLOB", "PARQUET_OPTIONS"]
 
+PARQUET_OPTIONS = {"compression": "zstd", "write_statistics": True}   # tables (the samples writer tunes its own)
 PART_GLOB = "part-*.parquet"   # the files of a partitioned table (a folder; read in name order)
 
 
@@ -81,7 +82,7 @@ class TableParts:
     def write(self, data: pl.DataFrame | pa.Table) -> None:
         table = validate(_to_arrow(data), self.name, where=str(self.path))
         p = self.next_part()
-        pq.write_table(table, p, compression="zstd", write_statistics=True)
+        pq.write_table(table, p, **PARQUET_OPTIONS)
         self.keep(p, table.num_rows)
 
     def _write_empty(self) -> None:
@@ -118,7 +119,7 @@ def write_table(data: pl.DataFrame | pa.Table, path: str | Path, name: str) -> P
     """Validate ``data`` against schema ``name`` and write it as Parquet atomically (deterministic bytes)."""
     table = validate(_to_arrow(data), name, where=str(path))
     with atomic_path(path, ".parquet") as tmp:
-        pq.write_table(table, tmp, compression="zstd", write_statistics=True)
+        pq.write_table(table, tmp, **PARQUET_OPTIONS)
     return Path(path)
 
 

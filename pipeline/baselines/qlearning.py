@@ -30,7 +30,7 @@ import math
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Iterable
+from typing import Iterable, Iterator, Sequence
 
 import numpy as np
 import polars as pl
@@ -190,17 +190,18 @@ def _rollout(
 
 
 def _expert_policy(
-    missions: list[_Mission], routes_of: dict, enc: _Encoder, ecfg: ExpertConfig, gamma: float
+    missions: Iterable[MissionInstance], routes_of: dict, enc: _Encoder, ecfg: ExpertConfig, gamma: float
 ) -> tuple[np.ndarray, np.ndarray, dict]:
     """The demonstrations replayed through the encoding: π_E(a | s) (empirical policy) and Q_E(s, a), the
     mean discounted return-to-go of the expert's episodes after taking a in s (same rewards as training).
     Steps whose next target is not among the k nearest unvisited are not representable: their reward
-    still counts in the return, their transition is not recorded."""
+    still counts in the return, their transition is not recorded. One mission's arrays are alive at a time."""
     counts = np.zeros((enc.n_states, enc.A))
     gsum = np.zeros((enc.n_states, enc.A))
     used = skipped = 0
     k, A = enc.cfg.k_nearest, enc.A
-    for m in missions:
+    for inst in missions:
+        m = _Mission(inst, enc, ecfg)
         unvisited = np.ones(m.n + 1, dtype=bool)
         unvisited[0] = False
         steps: list[tuple[int, int, float]] = []  # (state, action or -1, reward)
@@ -294,21 +295,18 @@ def motion_windows(
 
 
 def batched_motion_windows(segment_batches: Iterable[pl.DataFrame], trajectories: pl.LazyFrame, plans: pl.DataFrame,
-                           targets: pl.DataFrame, missions: pl.DataFrame) -> pl.DataFrame:
+                           targets: pl.DataFrame, missions: pl.DataFrame) -> Iterator[pl.DataFrame]:
     """:func:`motion_windows` a batch of whole missions at a time (bounded memory): ``segment_batches`` as
     :func:`pipeline.batches.key_batches` gives them (in mission order), ``trajectories`` a lazy scan of which
     only each batch's mission-id range is collected (a pushed-down filter: the parts and row groups holding
-    it). The same rows, in the same order, as one call on the whole tables."""
-    out = []
+    it). Concatenated, the batches are the rows, in order, of one call on the whole tables; :func:`train`
+    takes them as they come."""
     for seg in segment_batches:
         ids = seg["mission_or_flight_id"].cast(pl.Int64, strict=False)
         in_batch = pl.col("mission_id").is_between(ids.min(), ids.max())
         tr = (trajectories.filter((pl.col("planner") == "expert") & in_batch)
               .select("mission_id", "planner", "uav_id", "t", "x", "y", "vx", "vy").collect())
-        out.append(motion_windows(seg, tr, plans, targets, missions))
-    if out:
-        return pl.concat(out)
-    return pl.DataFrame(schema={"threat": pl.Float64, "heading_err": pl.Float64, "letter": pl.Int32})
+        yield motion_windows(seg, tr, plans, targets, missions)
 
 
 # --------------------------------------------------------------------------------------------- model
@@ -377,22 +375,23 @@ class QLearningModel:
 
 
 def train(
-    missions: list[MissionInstance],
+    missions: Sequence[MissionInstance],
     routes_of: dict,
-    windows: pl.DataFrame,
+    windows: pl.DataFrame | Iterable[pl.DataFrame],
     wm,
     config: QLearningConfig,
     ecfg: ExpertConfig,
     rng: np.random.Generator,
 ) -> QLearningModel:
     """Q tables from the training demonstrations (``routes_of``: mission id -> expert routes; ``windows``:
-    :func:`motion_windows`); ``wm`` gives the spatial grid, P(Q_used | N bucket) and the letter dictionary."""
+    :func:`motion_windows`, or its batches as :func:`batched_motion_windows` yields them); ``wm`` gives the
+    spatial grid, P(Q_used | N bucket) and the letter dictionary. Memory: one mission's arrays at a time, one
+    batch of windows at a time."""
     t0 = time.perf_counter()
     grid = wm.config.grid()
     q_mode = swarm_size_mode(wm)
     enc = _Encoder(config, grid, q_mode)
-    ms = [_Mission(m, enc, ecfg) for m in missions]
-    pi, q_e, info = _expert_policy(ms, routes_of, enc, ecfg, config.gamma)
+    pi, q_e, info = _expert_policy(missions, routes_of, enc, ecfg, config.gamma)
     # warm start: the expert's returns where it acted, pessimistic elsewhere (below the state's worst seen
     # action, or below the worst seen return in unseen states), plus warm_start × π_E
     floor = float(np.nanmin(q_e)) if np.isfinite(q_e).any() else -1.0
@@ -401,8 +400,8 @@ def train(
     )
     Q = np.where(np.isfinite(q_e), q_e, (state_min - 1.0)[:, None]) + config.warm_start * pi
     returns = []
-    for e in range(config.episodes):
-        m = ms[int(rng.integers(0, len(ms)))]
+    for e in range(config.episodes):   # a drawn mission's arrays are built for its episode (bounded memory)
+        m = _Mission(missions[int(rng.integers(0, len(missions)))], enc, ecfg)
         frac = e / max(1, config.episodes - 1)
         eps = config.epsilon + (config.epsilon_min - config.epsilon) * frac
         _, ret = _rollout(m, enc, ecfg, Q, rng, eps, m.inst.n_uavs, pi,
@@ -412,24 +411,27 @@ def train(
     n_ms = (len(config.threat_bins) + 1) * (len(config.heading_bins) + 1)
     K = wm.size("letter")
     qm = np.zeros((n_ms, K))
-    if windows.height:
-        st = _motion_state(windows["threat"].to_numpy(), windows["heading_err"].to_numpy(), config)
-        letters = windows["letter"].to_numpy()
-        uniq, inv = np.unique(letters, return_inverse=True)   # one dictionary lookup per distinct letter
+    n_windows = 0
+    for batch in [windows] if isinstance(windows, pl.DataFrame) else windows:   # counts: exact in any batching
+        if not batch.height:
+            continue
+        st = _motion_state(batch["threat"].to_numpy(), batch["heading_err"].to_numpy(), config)
+        uniq, inv = np.unique(batch["letter"].to_numpy(), return_inverse=True)   # one lookup per distinct letter
         ids = np.array([wm.symbol_id("letter", int(x)) for x in uniq], dtype=np.int64)[inv.ravel()]
         np.add.at(qm, (st, ids), 1.0)
+        n_windows += batch.height
     tot = qm.sum(axis=1, keepdims=True)
     qm = np.divide(qm, tot, out=np.zeros_like(qm), where=tot > 0)
     r = np.asarray(returns)
     summary = {
         **info,
-        "missions": len(ms),
+        "missions": len(missions),
         "episodes": config.episodes,
         "states_seen": int((pi.sum(axis=1) > 0).sum()),
         "states": enc.n_states,
         "return_first_10pct": float(r[: max(1, len(r) // 10)].mean()) if len(r) else None,
         "return_last_10pct": float(r[-max(1, len(r) // 10) :].mean()) if len(r) else None,
-        "motion_windows": int(windows.height),
+        "motion_windows": n_windows,
     }
     # the wall time is logged, never saved: the table must be byte-identical run to run
     logging.getLogger(__name__).info("Q-learning trained in %.1f s", time.perf_counter() - t0)

@@ -40,11 +40,12 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 from pipeline.config import check, param
 from pipeline.errors import ConfigError, SchemaError
 from pipeline.io import read_npz, write_npz
+from pipeline.schemas import schema
 from pipeline.symbols._gng_kernels import (assign_and_sum, gng_pass, nearest_node,
                                            squared_distances, two_nearest)
 
-__all__ = ["GNGConfig", "GrowingNeuralGas", "save_gng", "load_gng", "quantisation_error", "fit_letters",
-           "SKLEARN_EXPECTED_FAILED_CHECKS"]
+__all__ = ["GNGConfig", "GrowingNeuralGas", "save_gng", "load_gng", "quantisation_error", "fit_letters", "fit_sample",
+           "add_letters", "SKLEARN_EXPECTED_FAILED_CHECKS"]
 
 NPZ_FORMAT = "flyinf-gng-1"
 
@@ -112,6 +113,8 @@ class GNGConfig:
     refine: int = _hyper("refine", 15, "batch (Lloyd) iterations after the online passes; 0 = pure Fritzke")
     utility_moves: int = _hyper("utility_moves", 30, "LBG-U rounds moving low-utility nodes (needs refine > 0)")
     random_state: int = param(0, ge=0, doc="seed of the sample order and initial nodes")
+    max_fit_samples: int = param(2_000_000, ge=2, doc="the fit's windows: a uniform sample of this many when the "
+                                 "table has more (bounded memory); the letters of every window are predicted")
 
     def __post_init__(self):
         check(self)
@@ -456,38 +459,95 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
 
 
 # ------------------------------------------------------------------------------------------- segments table
-def fit_letters(segments: pl.DataFrame, columns: Sequence[str], model: GrowingNeuralGas,
-                where: str = "segments") -> tuple[GrowingNeuralGas, pl.DataFrame, dict]:
-    """Fit ``model`` on ``segments[columns]`` and fill ``letter`` with the predicted node of every window.
-
-    With fewer than 2 windows (e.g. no real flights) nothing is fitted: the model is returned unfitted,
-    ``letter`` stays null and the summary says ``fitted: false``. A null or non-finite feature raises
-    :class:`SchemaError` naming ``where``, the column and the row. Returns (model, segments, summary)."""
-    columns = list(columns)
+def _feature_block(segments: pl.DataFrame, columns: list[str], where, start: int = 0) -> np.ndarray:
+    """``segments[columns]`` as a float64 array; a missing column, a null or a non-finite feature raises
+    :class:`SchemaError` naming ``where``, the column and the row (``start`` = the table row of the frame's first)."""
     missing = [c for c in columns if c not in segments.columns]
     if missing:
         raise SchemaError(f"{where}: missing feature column {missing[0]!r} (expected {columns})")
     for c in columns:
         if segments[c].null_count():
-            row = int(segments[c].is_null().arg_max())
+            row = start + int(segments[c].is_null().arg_max())
             raise SchemaError(f"{where}: feature {c!r} is null at row {row}; expected a finite number (rebuild "
                               "with `dvc repro features_sim features_real`)")
-    X = segments.select(columns).to_numpy().astype(np.float64) if segments.height else np.zeros((0, len(columns)))
+    if not segments.height:
+        return np.zeros((0, len(columns)))
+    X = segments.select(columns).to_numpy().astype(np.float64, copy=False)
     bad = ~np.isfinite(X)
     if bad.any():
         row, col = map(int, np.argwhere(bad)[0])
-        raise SchemaError(f"{where}: feature {columns[col]!r} is {float(X[row, col])} at row {row}; expected a "
-                          "finite number (rebuild with `dvc repro features_sim features_real`)")
-    summary = {"features": columns, "n_samples": int(len(X)), "fitted": False, "nodes": 0, "edges": 0,
-               "quantisation_error": None, "n_iter": 0, "converged": False, "max_nodes": int(model.max_nodes)}
+        raise SchemaError(f"{where}: feature {columns[col]!r} is {float(X[row, col])} at row {start + row}; expected "
+                          "a finite number (rebuild with `dvc repro features_sim features_real`)")
+    return X
+
+
+def fit_sample(segments: pl.DataFrame | str | Path, columns: Sequence[str], max_samples: int | None = None,
+               random_state=0, where=None, batch_rows: int | None = None) -> tuple[np.ndarray, int]:
+    """The training array of ``segments[columns]`` and the table's number of rows. ``segments``: a DataFrame,
+    or the path of a segments Parquet table, read a batch at a time (:func:`pipeline.batches.row_batches`).
+
+    Every row is checked (:func:`_feature_block`). With more than ``max_samples`` rows, ``max_samples`` of them
+    are drawn uniformly without replacement and kept in table order: each batch's share is hypergeometric
+    given what is left, so memory holds one batch and the sample. Otherwise every row is kept, in order,
+    and no random number is drawn."""
+    columns = list(columns)
+    if isinstance(segments, pl.DataFrame):
+        n, batches, where = segments.height, [segments], where or "segments"
+    else:
+        from pipeline.batches import BATCH_ROWS, n_rows, row_batches
+
+        n, where = n_rows(segments, "segments"), where or segments
+        batches = row_batches(segments, "segments", [c for c in columns if c in schema("segments").names],
+                              batch_rows or BATCH_ROWS)
+    k = n if max_samples is None else min(n, int(max_samples))
+    rng = np.random.default_rng(np.random.SeedSequence(_seed_from(random_state), spawn_key=(0,))) if k < n else None
+    X = np.empty((k, len(columns)))
+    start = filled = 0
+    for df in batches:
+        block = _feature_block(df, columns, where, start)
+        if rng is not None:
+            left, need = n - start, k - filled
+            take = rng.hypergeometric(len(block), left - len(block), need) if left > len(block) else need
+            block = block[np.sort(rng.choice(len(block), size=take, replace=False))]
+        X[filled:filled + len(block)] = block
+        filled += len(block)
+        start += df.height
+    if start != n or filled != k:
+        raise SchemaError(f"{where}: {start} rows read, {n} expected (the table changed while it was read)")
+    return X, n
+
+
+def fit_letters(segments: pl.DataFrame | str | Path, columns: Sequence[str], model: GrowingNeuralGas,
+                where=None, max_samples: int | None = None) -> tuple[GrowingNeuralGas, dict]:
+    """Fit ``model`` on ``segments[columns]`` (a DataFrame or a segments Parquet path; at most ``max_samples``
+    windows, drawn by :func:`fit_sample` with the model's ``random_state``). Returns (model, summary).
+
+    With fewer than 2 windows (e.g. no real flights) nothing is fitted: the model is returned unfitted and
+    the summary says ``fitted: false``. A null or non-finite feature raises :class:`SchemaError` naming
+    ``where``, the column and the row. :func:`add_letters` then labels the windows."""
+    X, n = fit_sample(segments, columns, max_samples, model.random_state, where)
+    summary = {"features": list(columns), "n_samples": int(n), "fit_samples": int(len(X)), "fitted": False,
+               "nodes": 0, "edges": 0, "quantisation_error": None, "n_iter": 0, "converged": False,
+               "max_nodes": int(model.max_nodes)}
     if len(X) < 2:
-        return model, segments.with_columns(pl.lit(None, dtype=pl.Int32).alias("letter")), summary
+        return model, summary
     model.fit(X)
     summary.update(fitted=True, nodes=int(model.n_nodes_), edges=int(len(model.edges_)),
                    quantisation_error=float(model.quantisation_error_), n_iter=int(model.n_iter_),
                    converged=bool(model.converged_))
-    out = segments.with_columns(pl.Series("letter", model.labels_.astype(np.int32), dtype=pl.Int32))
-    return model, out, summary
+    return model, summary
+
+
+def add_letters(segments: pl.DataFrame, columns: Sequence[str], model: GrowingNeuralGas, where="segments",
+                start: int = 0) -> pl.DataFrame:
+    """``segments`` with ``letter`` = the nearest node of every window (null when ``model`` is unfitted);
+    a batch of a larger table gives ``start``, its first row's index, for the error messages. On the
+    training windows this is ``model.labels_`` (the assignment is row by row)."""
+    if not hasattr(model, "_state"):
+        return segments.with_columns(pl.lit(None, dtype=pl.Int32).alias("letter"))
+    X = _feature_block(segments, list(columns), where, start)
+    letters = model.predict(X).astype(np.int32) if len(X) else np.zeros(0, dtype=np.int32)
+    return segments.with_columns(pl.Series("letter", letters, dtype=pl.Int32))
 
 
 # ---------------------------------------------------------------------------------------------------- storage

@@ -37,7 +37,7 @@ import polars as pl
 import pyarrow.parquet as pq
 from scipy import sparse
 
-from pipeline.batches import BATCH_ROWS, column_chunks, key_batches
+from pipeline.batches import BATCH_ROWS, key_batches, n_rows, row_batches
 
 from pipeline.errors import SchemaError
 from pipeline.io import read_npz, read_table, write_json, write_npz, write_table
@@ -164,9 +164,9 @@ def _frame_digest(h, name: str, df: pl.DataFrame) -> None:
 
 def _file_digest(h, name: str, path: Path, table: str) -> None:
     """:func:`_frame_digest` of ``read_table(path, table)``, read a column at a time (bounded memory)."""
-    h.update(f"<{name}:{pq.ParquetFile(path).metadata.num_rows}>".encode())
+    h.update(f"<{name}:{n_rows(path, table)}>".encode())
     for c in schema(table).names:
-        _digest_column(h, c, column_chunks(path, table, c))
+        _digest_column(h, c, (df[c] for df in row_batches(path, table, [c])))
 
 
 def input_hash(demos: Demonstrations, letters: pl.DataFrame | Path | None, config: WorldModelConfig) -> str:

@@ -29,21 +29,19 @@ def _routes_of(plans: pl.DataFrame) -> dict:
 @pytest.fixture(scope="module")
 def qmodel(small_world, tmp_path_factory):
     from pipeline.symbols.features import FeatureConfig, sim_features
-    from pipeline.symbols.gng import GNGConfig, fit_letters
+    from pipeline.symbols.gng import GNGConfig, add_letters, fit_letters
 
     wm, missions, out = small_world
     tabs = missions_to_tables(missions, "train")
     seg = sim_features(out["trajectories"], tabs["missions"], tabs["obstacles"], FeatureConfig())
-    _, lettered, _ = fit_letters(
-        seg,
-        ("v", "psi_dot", "kappa", "rho", "d_obs_min", "d_uav_min"),
-        GNGConfig(max_nodes=24, utility_moves=5).estimator("sim"),
-    )
+    cols = ("v", "psi_dot", "kappa", "rho", "d_obs_min", "d_uav_min")
+    gng, _ = fit_letters(seg, cols, GNGConfig(max_nodes=24, utility_moves=5).estimator("sim"))
+    lettered = add_letters(seg, cols, gng)
     win = motion_windows(lettered, out["trajectories"], out["plans"], tabs["targets"], tabs["missions"])
 
-    def fit():
+    def fit(windows=win):
         return train(
-            missions, _routes_of(out["plans"]), win, wm, QLearningConfig(episodes=300), ECFG, np.random.default_rng(0)
+            missions, _routes_of(out["plans"]), windows, wm, QLearningConfig(episodes=300), ECFG, np.random.default_rng(0)
         )
 
     model = fit()
@@ -134,7 +132,13 @@ def test_batched_motion_windows_equal_the_whole_table_call(qmodel, tmp_path, bat
     with TableParts(tmp_path / "trajectories", "trajectories") as parts:
         for (_,), g in tr.group_by("mission_id", maintain_order=True):
             parts.write(g)
-    got = batched_motion_windows(
-        key_batches(seg_path, "segments", "mission_or_flight_id", columns=SEGMENT_COLUMNS, batch_rows=batch_rows),
-        scan_table(tmp_path / "trajectories", "trajectories"), out["plans"], tabs["targets"], tabs["missions"])
-    assert got.height > 0 and got.equals(win)
+    def batches():
+        return batched_motion_windows(
+            key_batches(seg_path, "segments", "mission_or_flight_id", columns=SEGMENT_COLUMNS, batch_rows=batch_rows),
+            scan_table(tmp_path / "trajectories", "trajectories"), out["plans"], tabs["targets"], tabs["missions"])
+
+    got = list(batches())
+    assert len(got) > (1 if batch_rows == 50 else 0) and pl.concat(got).equals(win)
+    # trained on the batches as they come (the stage's path): the same bytes as on the whole table
+    _, path, _, fit, _ = qmodel
+    assert fit(batches()).save(tmp_path / "batched.npz").read_bytes() == path.read_bytes()

@@ -12,7 +12,7 @@ import yaml
 
 from pipeline.io import read_table, write_table
 from pipeline.symbols.features import empty_segments
-from pipeline.symbols.gng import GNGConfig, fit_letters, save_gng
+from pipeline.symbols.gng import GNGConfig, add_letters, fit_letters, save_gng
 from tests.flightlogs.tables import write_parts
 
 PARAMS = {"belief_correction": {"alpha": 0.5, "protocol": "loeo", "online_update": False, "cov_shrink": 5.0,
@@ -76,7 +76,8 @@ def test_two_experiments_are_scored_each_with_the_others_statistics(workdir):
                                    "kappa": pl.Float64, "rho": pl.Float64, "d_obs_min": pl.Float64,
                                    "d_uav_min": pl.Float64})
     cfg = GNGConfig(max_nodes_real=2, refine=5, utility_moves=0)
-    model, lettered, _ = fit_letters(seg, ("v", "v_z", "psi_dot"), cfg.estimator("real"))
+    model, _ = fit_letters(seg, ("v", "v_z", "psi_dot"), cfg.estimator("real"))
+    lettered = add_letters(seg, ("v", "v_z", "psi_dot"), model)
     save_gng(model, "models/gng/real.npz", feature_names=("v", "v_z", "psi_dot"))
     write_table(lettered, "data/symbols/segments_real.parquet", "segments")
     write_table(_flights(ids), "data/flights/flights.parquet", "flights")

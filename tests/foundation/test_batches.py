@@ -5,7 +5,7 @@ import numpy as np
 import polars as pl
 import pytest
 
-from pipeline.batches import GroupSpill, column_chunks, key_batches
+from pipeline.batches import GroupSpill, key_batches, n_rows, row_batches
 from pipeline.errors import SchemaError
 from pipeline.io import TableParts, read_table, write_table
 from pipeline.schemas import schema
@@ -75,11 +75,12 @@ def test_key_batches_check_types_and_nulls_as_read_table_does(tmp_path):
         list(key_batches(path, "segments", "mission_or_flight_id"))
 
 
-def test_column_chunks_give_the_column(tmp_path):
+def test_one_column_a_batch_at_a_time_and_the_row_count(tmp_path):
     seg = _segments([50, 50, 50])
     path = write_table(seg, tmp_path / "segments.parquet", "segments")
+    assert n_rows(path, "segments") == 150
     for c in ("kappa", "mission_or_flight_id"):
-        chunks = list(column_chunks(path, "segments", c, batch_rows=16))
+        chunks = [df[c] for df in row_batches(path, "segments", [c], batch_rows=16)]
         assert len(chunks) > 1 and pl.concat(chunks).equals(seg[c])
 
 
