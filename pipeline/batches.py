@@ -36,11 +36,15 @@ def _batches(path, name: str, columns: Sequence[str], batch_rows: int) -> Iterat
     sub = pa.schema([full.field(c) for c in columns], metadata=full.metadata)
     for f in _files(path, name):
         start = 0
-        for rb in pq.ParquetFile(f).iter_batches(batch_size=batch_rows, columns=list(columns)):
-            if rb.num_rows:
-                t = validate(pa.Table.from_batches([rb]), sub, where=f"{f} (rows from {start})")
+        pf = pq.ParquetFile(f)
+        # a row group at a time: ParquetFile.iter_batches keeps buffers in the Arrow pool as it goes (+660 MB
+        # over the 35 row groups of the 100k run's features), read_row_group frees each group (flat)
+        for g in range(pf.num_row_groups):
+            group = pf.read_row_group(g, columns=list(columns))
+            for a in range(0, group.num_rows, batch_rows):
+                t = validate(group.slice(a, batch_rows), sub, where=f"{f} (rows from {start})")
                 yield str(f), start, pl.from_arrow(t)
-            start += rb.num_rows
+                start += t.num_rows
 
 
 def row_batches(path: str | Path, name: str, columns: Sequence[str] | None = None,
