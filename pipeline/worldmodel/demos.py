@@ -146,6 +146,7 @@ def symbolise(demos: Demonstrations, letters: pl.DataFrame | Iterable[pl.DataFra
     mcost = group_reduce(tours, ["mission_id"], {"total_length": ("length", "sum"), "max_length": ("length", "max")})
     per = per.join(mcost, on="mission_id").with_columns(
         dist_per_target=pl.col("total_length") / pl.col("n_targets")).sort("mission_id")
+    del stops, mcost   # a row per stop (~120 bytes; 430 MB at 100k demonstrations), not needed by the legs
     batches = [letters] if isinstance(letters, pl.DataFrame) else letters
     if batches is not None:
         batches = (b for b in batches if b.height)
