@@ -51,6 +51,29 @@ def test_key_batches_read_a_partitioned_table_and_project(tmp_path):
     assert all(b["mission_or_flight_id"].n_unique() == len(set(b["mission_or_flight_id"])) for b in batches)
 
 
+@pytest.mark.parametrize("batch_rows", [7, 1 << 20])
+def test_key_batches_across_row_groups_and_the_row_of_a_bad_value(tmp_path, batch_rows):
+    """Read a row group at a time: missions running across group boundaries stay whole, and an error in a
+    later group is reported at its table row."""
+    import pyarrow.parquet as pq
+
+    from pipeline.batches import TableWriter
+
+    seg = _segments([30, 40, 50, 13], seed=5)
+    with TableWriter(tmp_path / "s.parquet", "segments", row_group_rows=25) as w:
+        w.write(seg)
+    assert pq.ParquetFile(tmp_path / "s.parquet").metadata.num_row_groups == 6
+    batches = list(key_batches(tmp_path / "s.parquet", "segments", "mission_or_flight_id", batch_rows=batch_rows))
+    assert pl.concat(batches).equals(seg)
+    assert sum(b["mission_or_flight_id"].n_unique() for b in batches) == 4
+    # mission 0 again at table row 110, in the fifth row group
+    again = pl.concat([seg.slice(0, 110), seg.slice(0, 1), seg.slice(110)])
+    with TableWriter(tmp_path / "b.parquet", "segments", row_group_rows=25) as w:
+        w.write(again)
+    with pytest.raises(SchemaError, match=r"b.parquet: table 'segments' row 110: mission_or_flight_id '0' reappears"):
+        list(key_batches(tmp_path / "b.parquet", "segments", "mission_or_flight_id", batch_rows=batch_rows))
+
+
 def test_a_mission_that_comes_back_is_a_typed_error_naming_file_and_row(tmp_path):
     seg = _segments([3, 3, 3])
     bad = pl.concat([seg.slice(0, 2), seg.slice(3, 3), seg.slice(2, 1), seg.slice(6)])   # mission 0 again at row 5
