@@ -287,10 +287,12 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
         n = int(self._state[0])
         C, sse, total = self._lloyd(Z, self._nodes[:n].copy())
         k = max(1, n // 15)
+        near = None   # two_nearest(Z, C) of the current C: kept through a rejected round, where C does not change
         for _ in range(self.utility_moves):
             if k == 0 or n < 3:
                 break
-            s1, _, d1, d2 = two_nearest(Z, C)
+            near = near or two_nearest(Z, C)
+            s1, _, d1, d2 = near
             utility = np.bincount(s1, weights=d2 - d1, minlength=n)
             err = np.bincount(s1, weights=d1, minlength=n)
             trial = C.copy()
@@ -306,15 +308,16 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
             trial, sse_t, its = self._lloyd(Z, trial, start=(s1, d1, d2, C))
             total += its
             if sse_t < sse:
-                C, sse = trial, sse_t
+                C, sse, near = trial, sse_t, None
             else:
                 k //= 2
         self._nodes[:n] = C
-        s1, s2, _, _ = two_nearest(Z, C)
+        s1, s2, d1, _ = near or two_nearest(Z, C)
         pairs = np.unique(np.minimum(s1, s2) * n + np.maximum(s1, s2))
         self._ages[:n, :n] = -1
         self._ages[pairs // n, pairs % n] = 0
         self._ages[pairs % n, pairs // n] = 0
+        self._nearest = (s1, d1)   # = nearest_node(Z, C): the same distances and tie rule; _finish uses it
         return total
 
     def _lloyd(self, Z: np.ndarray, C: np.ndarray, start=None) -> tuple[np.ndarray, float, int]:
@@ -395,7 +398,8 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
         iu, ju = np.nonzero(np.triu(self._ages[:n, :n] >= 0, k=1))
         self.edges_ = np.stack([iu, ju], axis=1).astype(np.int64)
         self.edge_ages_ = self._ages[iu, ju].copy()
-        labels, d2 = nearest_node(Z, self.cluster_centers_)
+        near = self.__dict__.pop("_nearest", None)   # left by _refine for these very nodes
+        labels, d2 = near if near is not None else nearest_node(Z, self.cluster_centers_)
         self.labels_ = labels
         self.quantisation_error_ = float(d2.mean())
         self._node_stats(Z, labels)

@@ -237,6 +237,13 @@ def test_refinement_never_increases_the_quantisation_error_and_rebuilds_hebbian_
     expect = np.unique(np.c_[np.minimum(s1, s2), np.maximum(s1, s2)], axis=0)
     np.testing.assert_array_equal(full.edges_, expect)
     assert np.all(full.edge_ages_ == 0)
+    # labels and error come from the refinement's last two-nearest search: exactly a fresh nearest-node search
+    from pipeline.symbols._gng_kernels import nearest_node
+
+    for g in (full, lloyd):
+        lab, d2 = nearest_node(np.ascontiguousarray(X), g.cluster_centers_)
+        np.testing.assert_array_equal(g.labels_, lab)
+        assert g.quantisation_error_ == float(d2.mean())
 
 
 def test_refined_fit_is_close_to_kmeans_on_heavy_tails():
