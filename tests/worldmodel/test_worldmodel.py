@@ -284,3 +284,12 @@ def test_fit_from_the_file_in_batches_equals_the_in_memory_fit(tmp_path, monkeyp
     b.save(tmp_path / "b")
     for f in ("dictionaries.parquet", "costs.parquet", "matrices.npz", "meta.json"):
         assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
+    if batch_rows == 5:   # a partitioned letters folder (as the demonstrations are written) gives the same model
+        from pipeline.io import TableParts
+
+        with TableParts(tmp_path / "segments_parts", "segments") as parts:
+            half = seg.height // 2
+            parts.write(seg.slice(0, half))
+            parts.write(seg.slice(half))
+        c = WorldModel.fit(demos, tmp_path / "segments_parts", CFG)
+        assert c.equals(a) and c.meta["input_hash"] == a.meta["input_hash"]
