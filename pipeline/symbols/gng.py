@@ -264,13 +264,14 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
             grown_at = n_iter
         # converged: stopped by the tolerance, or grown to max_nodes and all fine-tuning passes done
         self.converged_ = by_tol or (grown_at is not None and n_iter - grown_at >= self.passes)
-        self.n_refine_ = self._refine(Z) if self.refine else 0
+        self.n_refine_, nearest = self._refine(Z) if self.refine else (0, None)
         self.n_iter_ = n_iter
-        self._finish(Z)
+        self._finish(Z, nearest)
         return self
 
-    def _refine(self, Z: np.ndarray) -> int:
-        """Batch refinement after the online passes (``refine`` > 0); returns the Lloyd iterations run.
+    def _refine(self, Z: np.ndarray) -> tuple[int, tuple]:
+        """Batch refinement after the online passes (``refine`` > 0); returns the Lloyd iterations run
+        and (nearest node, squared distance) of every sample for the final nodes.
 
         1. Lloyd: every node moves to the mean of the samples it wins, at most ``refine`` iterations, until
            the assignment is stable or an iteration gains less than ``_LLOYD_RTOL`` of the error; a node that
@@ -317,8 +318,7 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
         self._ages[:n, :n] = -1
         self._ages[pairs // n, pairs % n] = 0
         self._ages[pairs % n, pairs // n] = 0
-        self._nearest = (s1, d1)   # = nearest_node(Z, C): the same distances and tie rule; _finish uses it
-        return total
+        return total, (s1, d1)   # (s1, d1) = nearest_node(Z, C): the same distances and tie rule
 
     def _lloyd(self, Z: np.ndarray, C: np.ndarray, start=None) -> tuple[np.ndarray, float, int]:
         """At most ``refine`` Lloyd iterations from ``C`` (updated in place), stopping once the assignment is
@@ -388,7 +388,9 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
         self._finish(Z)
         return self
 
-    def _finish(self, Z: np.ndarray) -> None:
+    def _finish(self, Z: np.ndarray, nearest: tuple | None = None) -> None:
+        """Fitted attributes from the network; ``nearest`` = (nearest node, squared distance) of every row of
+        ``Z`` for these nodes when the caller already has it (the refinement does)."""
         n = int(self._state[0])
         self.n_nodes_ = n
         self._n_features_out = n
@@ -398,8 +400,7 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
         iu, ju = np.nonzero(np.triu(self._ages[:n, :n] >= 0, k=1))
         self.edges_ = np.stack([iu, ju], axis=1).astype(np.int64)
         self.edge_ages_ = self._ages[iu, ju].copy()
-        near = self.__dict__.pop("_nearest", None)   # left by _refine for these very nodes
-        labels, d2 = near if near is not None else nearest_node(Z, self.cluster_centers_)
+        labels, d2 = nearest if nearest is not None else nearest_node(Z, self.cluster_centers_)
         self.labels_ = labels
         self.quantisation_error_ = float(d2.mean())
         self._node_stats(Z, labels)
