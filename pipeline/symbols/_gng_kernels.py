@@ -32,6 +32,20 @@ __all__ = ["gng_pass", "nearest_node", "squared_distances", "two_nearest",
            "assign_and_sum"]
 
 
+_GATHER = 1024  # signals X[order[...]] gathered into a contiguous buffer at a time (the reads are then sequential)
+
+
+@numba.njit(cache=True, nogil=True, fastmath={"nnan", "nsz"}, inline="always")
+def _min_of(a, n):
+    """min(a[:n]) of non-NaN values as a vectorised reduction (the flags let LLVM reorder the compares; with no
+    NaN and no -0.0 among squared distances the result is the value a sequential scan returns)."""
+    b = np.inf
+    for j in range(n):
+        v = a[j]
+        b = v if v < b else b
+    return b
+
+
 @numba.njit(cache=True, nogil=True)
 def gng_pass(X, order, nodes, error, ages, state, max_nodes, lam, eps_b0, eps_b1, eps_n0, eps_n1,
              a_max, alpha, d, allow_insert):
@@ -47,44 +61,52 @@ def gng_pass(X, order, nodes, error, ages, state, max_nodes, lam, eps_b0, eps_b1
         for k in range(dim):
             nT[k, j] = nodes[j, k]
     dist = np.empty(max_nodes)
+    nb = np.empty(max_nodes, dtype=np.int64)
+    xb = np.empty((_GATHER, dim))
     for it in range(m):
         frac = it / m
         eps_b = eps_b0 + (eps_b1 - eps_b0) * frac
         eps_n = eps_n0 + (eps_n1 - eps_n0) * frac
-        x = X[order[it]]
-        # (2) winner and second winner
-        b1 = np.inf
-        b2 = np.inf
-        s1 = -1
-        s2 = -1
-        for j in range(n):
-            dist[j] = 0.0
-        for k in range(dim):
+        if it % _GATHER == 0:
+            for i in range(min(_GATHER, m - it)):
+                for k in range(dim):
+                    xb[i, k] = X[order[it + i], k]
+        x = xb[it % _GATHER]
+        # (2) winner and second winner: s1 = the first node at the least distance, s2 = the first other node at
+        # the least distance among the rest (what a sequential scan with strict < returns; n >= 2 always)
+        for j in range(n):  # 0.0 + t*t == t*t exactly, so the first coordinate initialises
+            t = x[0] - nT[0, j]
+            dist[j] = t * t
+        for k in range(1, dim):
             xk = x[k]
             for j in range(n):
                 t = xk - nT[k, j]
                 dist[j] += t * t
-        for j in range(n):
-            dj = dist[j]
-            if dj < b1:
-                b2 = b1
-                s2 = s1
-                b1 = dj
-                s1 = j
-            elif dj < b2:
-                b2 = dj
-                s2 = j
+        b1 = _min_of(dist, n)
+        s1 = 0
+        while dist[s1] != b1:
+            s1 += 1
+        dist[s1] = np.inf
+        b2 = _min_of(dist, n)
+        s2 = 0
+        while dist[s2] != b2 or s2 == s1:
+            s2 += 1
         total += b1
-        # (3) age edges of s1, (5) move neighbours
-        old_edge = False
+        # (3) age edges of s1, (5) move neighbours; the neighbours are listed first without a branch per node
+        # (each neighbour's update depends only on itself, so their order does not matter)
+        c = 0
         for j in range(n):
-            if ages[s1, j] >= 0:
-                ages[s1, j] += 1
-                ages[j, s1] += 1
-                old_edge |= ages[s1, j] > a_max
-                for k in range(dim):
-                    nodes[j, k] += eps_n * (x[k] - nodes[j, k])
-                    nT[k, j] = nodes[j, k]
+            nb[c] = j
+            c += ages[s1, j] >= 0
+        old_edge = False
+        for i in range(c):
+            j = nb[i]
+            ages[s1, j] += 1
+            ages[j, s1] += 1
+            old_edge |= ages[s1, j] > a_max
+            for k in range(dim):
+                nodes[j, k] += eps_n * (x[k] - nodes[j, k])
+                nT[k, j] = nodes[j, k]
         # (4) error, (5) move winner
         error[s1] += b1
         for k in range(dim):

@@ -423,7 +423,8 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
 
     # ------------------------------------------------------------------------------------------- inference
     def _scaled(self, X: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray((X - self.feature_mean_) / self.feature_scale_, dtype=np.float64)
+        Z = np.subtract(X, self.feature_mean_, dtype=np.float64, order="C")  # a new array, scaled in place
+        return np.divide(Z, self.feature_scale_, out=Z)
 
     def to_model_space(self, X) -> np.ndarray:
         """``X`` standardised with the stored training statistics (identity when ``standardize=False``)."""

@@ -139,6 +139,26 @@ def test_numba_and_numpy_pass_agree_through_removals():
     assert drops > 0
 
 
+
+def test_numba_pass_equals_the_reference_on_exact_ties_across_gather_chunks():
+    """Duplicate rows and duplicate nodes on a coarse grid make exact distance ties for the winner and the second
+    winner (first index wins); 3,000 signals cross the kernel's 1,024-signal gather chunks. Bit for bit."""
+    rng = np.random.default_rng(11)
+    X = np.ascontiguousarray(np.round(rng.normal(size=(3000, 3)), 0))   # ~60 distinct points, many duplicates
+    model = GrowingNeuralGas(max_nodes=10, lam=50, a_max=5, random_state=3)
+    model._start(X)
+    model._nodes[1] = model._nodes[0]                                      # two equal nodes: a tie on every signal
+    fast, ref = _copy(model), _copy(model)
+    order = np.random.default_rng(4).permutation(len(X))
+    args = (10, 50, 0.3, 0.05, 0.01, 0.002, 5, 0.5, 0.995, True)
+    t_fast = gng_pass(X, order, *fast, *args)
+    t_ref = gng_pass_reference(X, order, *ref, *args)
+    assert t_fast == t_ref
+    for a, b in zip(fast, ref):
+        np.testing.assert_array_equal(a, b)
+    assert int(fast[3][0]) == 10
+
+
 # ------------------------------------------------------------------------------------- Fritzke steps by hand
 def _state(nodes, edges, max_nodes=6, errors=None):
     n, dim = nodes.shape
@@ -165,6 +185,18 @@ def test_step_adapts_winner_and_neighbours_and_ages_edges(kernel):
     assert ages[0, 2] == ages[2, 0] == 5                   # aged
     assert ages[0, 1] == ages[1, 0] == 0                   # edge s1-s2 created
     assert e[0] == pytest.approx(0.04)                    # squared distance accumulated
+
+
+@pytest.mark.parametrize("kernel", [gng_pass, gng_pass_reference])
+def test_exact_ties_go_to_the_lower_index_for_winner_and_second_winner(kernel):
+    # nodes 1, 2, 4 sit on the same point: the winner is 1, the second winner 2 (not 4); node 3 is farther
+    nodes = np.array([[5.0, 5.0], [1.0, 0.0], [1.0, 0.0], [0.0, 3.0], [1.0, 0.0]])
+    w, e, ages, st = _state(nodes, [])
+    kernel(np.array([[0.0, 0.0]]), np.array([0]), w, e, ages, st, 6, 1000, 0.5, 0.5, 0.0, 0.0, 50, 0.5, 1.0, True)
+    np.testing.assert_allclose(w[1], [0.5, 0.0])          # the winner moved
+    np.testing.assert_allclose(w[[2, 4]], [[1.0, 0.0], [1.0, 0.0]])
+    assert ages[1, 2] == ages[2, 1] == 0                   # edge winner - second winner
+    assert (ages[[0, 3, 4]] < 0).all() and (ages[1, [0, 3, 4]] < 0).all()
 
 
 @pytest.mark.parametrize("kernel", [gng_pass, gng_pass_reference])
