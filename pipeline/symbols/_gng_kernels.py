@@ -8,7 +8,7 @@ Both functions process the signals ``X[order]`` one by one and update the networ
 - ``ages``   (max_nodes, max_nodes) int64 — symmetric edge-age matrix, ``-1`` = no edge;
 - ``state``  (2,) int64 — ``[n_nodes, signals_seen]`` (the signal counter drives insertion every ``lam``).
 
-One step (Fritzke's numbering): (2) nearest ``s1`` and second-nearest ``s2`` by a linear scan; (3) age
+One step (Fritzke's numbering): (2) nearest ``s1`` and second-nearest ``s2`` (ties to the lower index); (3) age
 every edge of ``s1``; (4) ``E_s1 += ||x - w_s1||^2``; (5) move ``s1`` by ``eps_b`` and its topological
 neighbours by ``eps_n``; (6) refresh or create the edge ``s1-s2`` at age 0; (7) remove edges of ``s1``
 older than ``a_max`` and the nodes this leaves isolated (the last node is moved into the hole); (8) every
