@@ -309,7 +309,8 @@ def assign_and_sum(X, nodes, prev_nodes, idx, upper, lower, first):
     distance from its node to the nearest other node) keeps its node without a search (its squared distance is
     recomputed exactly). ``first``: no bounds yet, search every row. Rows that tie or come within ``_SAFE`` of
     a tie are searched, so the assignment and the distances are exactly those of a full search; the sums are
-    added in row order, so the result does not depend on the number of threads."""
+    added in row order, so the result does not depend on the number of threads. Returns (squared distances,
+    sums, counts, number of rows whose node changed)."""
     m, dim = X.shape
     n = nodes.shape[0]
     nT = np.ascontiguousarray(nodes.T)
@@ -336,10 +337,13 @@ def assign_and_sum(X, nodes, prev_nodes, idx, upper, lower, first):
                     half[j] = h
                 if h < half[q]:
                     half[q] = h
-    for blk in numba.prange((m + _ROWS - 1) // _ROWS):
+    n_blocks = (m + _ROWS - 1) // _ROWS
+    changed = np.zeros(n_blocks, dtype=np.int64)
+    for blk in numba.prange(n_blocks):
         a = blk * _ROWS
         b = min(m, a + _ROWS)
         dist = np.empty(n)
+        moved = 0
         for i in range(a, b):
             if not first:
                 c = idx[i]
@@ -375,10 +379,12 @@ def assign_and_sum(X, nodes, prev_nodes, idx, upper, lower, first):
                     j1 = j
                 elif dj < b2:
                     b2 = dj
+            moved += j1 != idx[i]
             idx[i] = j1
             d2[i] = b1
             upper[i] = np.sqrt(b1)
             lower[i] = np.sqrt(b2)
+        changed[blk] = moved
     sums = np.zeros((n, dim), dtype=np.float64)
     counts = np.zeros(n, dtype=np.int64)
     for i in range(m):
@@ -386,4 +392,4 @@ def assign_and_sum(X, nodes, prev_nodes, idx, upper, lower, first):
         counts[bj] += 1
         for k in range(dim):
             sums[bj, k] += X[i, k]
-    return d2, sums, counts
+    return d2, sums, counts, changed.sum()

@@ -314,7 +314,9 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
                 k //= 2
         self._nodes[:n] = C
         s1, s2, d1, _ = near or two_nearest(Z, C)
-        pairs = np.unique(np.minimum(s1, s2) * n + np.maximum(s1, s2))
+        seen = np.zeros(n * n, dtype=bool)
+        seen[np.minimum(s1, s2) * n + np.maximum(s1, s2)] = True
+        pairs = np.flatnonzero(seen)   # the distinct pairs, ascending
         self._ages[:n, :n] = -1
         self._ages[pairs // n, pairs % n] = 0
         self._ages[pairs % n, pairs // n] = 0
@@ -327,7 +329,7 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
         carries Hamerly bounds from one iteration to the next (exact: the same labels as a full search); ``start``
         = (nearest, d_nearest^2, d_second^2, nodes) of every sample for some ``nodes`` seeds them, so the first
         iteration searches only the samples the move from ``nodes`` to ``C`` may have changed."""
-        prev = None
+        stable_test = False   # the previous iteration moved the nodes to their means (no relocation)
         last = np.inf
         m = Z.shape[0]
         if start is None:
@@ -339,18 +341,18 @@ class GrowingNeuralGas(ClassNamePrefixFeaturesOutMixin, TransformerMixin, Cluste
             labels, upper, lower, C_prev = start[0].copy(), np.sqrt(start[1]), np.sqrt(start[2]), start[3].copy()
             first = False
         for it in range(1, self.refine + 1):
-            d2, sums, count = assign_and_sum(Z, C, C_prev, labels, upper, lower, first)
+            d2, sums, count, changed = assign_and_sum(Z, C, C_prev, labels, upper, lower, first)
             first = False
             sse = float(d2.sum())
             empty = np.flatnonzero(count == 0)
             if empty.size:
                 C_prev = C.copy()
                 if self._relocate(Z, C, d2, empty):
-                    prev, last = None, np.inf
+                    stable_test, last = False, np.inf
                     continue
-            if prev is not None and (np.array_equal(labels, prev) or sse > (1.0 - _LLOYD_RTOL) * last):
+            if stable_test and (changed == 0 or sse > (1.0 - _LLOYD_RTOL) * last):
                 return C, sse, it
-            prev, last = labels.copy(), sse
+            stable_test, last = True, sse
             full = count > 0
             C_prev = C.copy()
             C[full] = sums[full] / count[full, None]

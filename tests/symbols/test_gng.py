@@ -436,9 +436,11 @@ def test_bounded_lloyd_assignment_is_the_full_search():
     labels, upper, lower = np.zeros(len(X), np.int64), np.empty(len(X)), np.empty(len(X))
     prev = C.copy()
     for it in range(12):
-        d2, sums, counts = assign_and_sum(X, C, prev, labels, upper, lower, it == 0)
+        before = labels.copy()
+        d2, sums, counts, changed = assign_and_sum(X, C, prev, labels, upper, lower, it == 0)
         ref_idx, ref_d2 = nearest_node(X, C)
         np.testing.assert_array_equal(labels, ref_idx)
+        assert changed == np.count_nonzero(ref_idx != before)
         np.testing.assert_array_equal(d2, ref_d2)
         np.testing.assert_array_equal(counts, np.bincount(ref_idx, minlength=len(C)))
         np.testing.assert_allclose(sums, np.stack([X[ref_idx == j].sum(0) for j in range(len(C))]), atol=1e-9)
