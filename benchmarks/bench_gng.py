@@ -1,18 +1,24 @@
-"""GrowingNeuralGas vs scikit-learn KMeans, 60 nodes / clusters, on two inputs of 100,000 standardised rows:
-100k x 6 demonstration motion features (data/features/sim.parquet) and 100k x 3 real-flight velocity windows
-(v, v_z, psi_dot of data/features/real.parquet, resampled with replacement when the flights have fewer windows --
-said so in the output).
+"""GrowingNeuralGas vs scikit-learn KMeans, 60 nodes / clusters, on inputs of 100,000 standardised rows:
 
-    python benchmarks/bench_gng.py               # both inputs, from the pipeline's feature tables
+* 100k x 6 demonstration motion features (data/features/sim.parquet);
+* 100k x 3 real-flight velocity windows (v, v_z, psi_dot) of the real logs in ../shared/data/real (the DJI
+  Air 2S AirData export and the ROS 2 MCAP, read with ``read_log`` and windowed by ``flight_features`` with the
+  params.yaml ``ingest.canon`` and ``features`` settings); skipped, and said so, when that folder is absent;
+* 100k x 3 velocity windows of data/features/real.parquet, the default run's flights: pilot_sim's
+  **synthetic** indoor flights.
+
+The flights have far fewer windows than 100k: their windows are resampled with replacement (said so in the
+output; duplicated rows make both methods' errors optimistic and let KMeans converge in a few iterations).
+
+    python benchmarks/bench_gng.py               # every input, from the pipeline's feature tables
     python benchmarks/bench_gng.py --synthetic   # Gaussian-mixture stand-in for the 6-D case (labelled as such)
 
 Reports the quantisation error (mean squared distance of the samples to their nearest node / centre, the
 same function for both) and the fit time of both, as ratios GNG / KMeans measured in this run; GNG runs
-with the params.yaml defaults (online GNG + batch refinement), and the online GNG alone (refine=0) is
-printed for context.
-Targets: quantisation error ratio <= 1.05 and GNG fit time <= KMeans' (issue 10), on each input. The numba kernel is compiled (or loaded from the
-cache) by a warm-up fit before timing; fit times are the best of --repeat runs. Exit status 1 if a target
-is missed, 2 if the features are missing.
+with the params.yaml defaults (online GNG + batch refinement).
+Targets: quantisation error ratio <= 1.05 and GNG fit time <= KMeans' (issue 10), on each input. The numba
+kernel is compiled (or loaded from the cache) by a warm-up fit before timing; fit times are the best of
+--repeat runs, GNG and KMeans alternating. Exit status 1 if a target is missed, 2 if the features are missing.
 """
 from __future__ import annotations
 
@@ -32,6 +38,33 @@ from pipeline.symbols.gng import GNGConfig, quantisation_error  # noqa: E402
 
 SIM_COLUMNS = ["v", "psi_dot", "kappa", "rho", "d_obs_min", "d_uav_min"]
 REAL_COLUMNS = ["v", "v_z", "psi_dot"]
+REAL_LOGS = ROOT.parent / "shared" / "data" / "real"
+
+
+def resampled(X: np.ndarray, rows: int, rng: np.random.Generator, what: str) -> tuple[np.ndarray, str]:
+    if len(X) >= rows:
+        idx = rng.choice(len(X), size=rows, replace=False)
+        return X[idx], f"{rows} rows drawn without replacement from {len(X)} windows of {what}"
+    idx = rng.choice(len(X), size=rows, replace=True)
+    return X[idx], (f"ONLY {len(X)} windows ({len(np.unique(X, axis=0))} distinct) in {what}: RESAMPLED WITH "
+                    f"REPLACEMENT to {rows} rows (duplicated rows; quantisation errors are optimistic for both)")
+
+
+def real_log_features(folder: Path, rows: int, rng: np.random.Generator) -> tuple[np.ndarray, str] | None:
+    """v, v_z, psi_dot windows of every real log in ``folder`` (``read_log`` + ``flight_features``)."""
+    import polars as pl
+
+    from pipeline.config import load_params
+    from pipeline.flightlogs import read_log
+    from pipeline.symbols.features import flight_features
+
+    logs = sorted(p for p in folder.glob("*") if p.suffix.lower() in (".csv", ".mcap")) if folder.is_dir() else []
+    if not logs:
+        return None
+    params = load_params(ROOT / "params.yaml", sections=("ingest", "features"))
+    samples = pl.concat([read_log(p, config=params.ingest.canon).samples for p in logs])
+    X = flight_features(samples, params.features).select(REAL_COLUMNS).drop_nulls().to_numpy().astype(np.float64)
+    return resampled(X, rows, rng, f"the {len(logs)} real logs of {folder} ({', '.join(p.name for p in logs)})")
 
 
 def demonstration_features(path: Path, rows: int, rng: np.random.Generator,
@@ -39,14 +72,7 @@ def demonstration_features(path: Path, rows: int, rng: np.random.Generator,
     from pipeline.io import read_table
 
     X = read_table(path, "segments").select(columns).drop_nulls().to_numpy().astype(np.float64)
-    if len(X) >= rows:
-        idx = rng.choice(len(X), size=rows, replace=False)
-        how = f"{rows} rows drawn without replacement from {len(X)} windows of {path}"
-    else:
-        idx = rng.choice(len(X), size=rows, replace=True)
-        how = (f"ONLY {len(X)} windows in {path}: RESAMPLED WITH REPLACEMENT to {rows} rows "
-               "(duplicated rows; quantisation errors are optimistic for both methods)")
-    return X[idx], how
+    return resampled(X, rows, rng, str(path))
 
 
 def synthetic_features(rows: int, rng: np.random.Generator) -> tuple[np.ndarray, str]:
@@ -74,6 +100,7 @@ def main(argv=None) -> int:
     ap.add_argument("--synthetic", action="store_true", help="use a Gaussian-mixture stand-in")
     ap.add_argument("--features", default=str(ROOT / "data/features/sim.parquet"))
     ap.add_argument("--real-features", default=str(ROOT / "data/features/real.parquet"))
+    ap.add_argument("--real-logs", default=str(REAL_LOGS), help="folder of real flight logs (3-D input)")
     ap.add_argument("--rows", type=int, default=100_000)
     ap.add_argument("--nodes", type=int, default=60)
     ap.add_argument("--repeat", type=int, default=3, help="timed fits per method (best is reported)")
@@ -86,13 +113,20 @@ def main(argv=None) -> int:
     if args.synthetic:
         cases.append(("6-D", *synthetic_features(args.rows, rng)))
     else:
-        for label, path, cols in (("6-D demonstrations", Path(args.features), SIM_COLUMNS),
-                                  ("3-D real velocity", Path(args.real_features), REAL_COLUMNS)):
+        for path in (Path(args.features), Path(args.real_features)):
             if not path.exists():
                 print(f"bench_gng: {path} does not exist. Build the features first with `dvc repro`, or run "
                       "with --synthetic for a Gaussian-mixture stand-in.", file=sys.stderr)
                 return 2
-            cases.append((label, *demonstration_features(path, args.rows, rng, cols)))
+        # one draw per input, each from its own generator of --seed (an input's rows do not depend on the others)
+        cases.append(("6-D demonstrations", *demonstration_features(Path(args.features), args.rows, rng, SIM_COLUMNS)))
+        real = real_log_features(Path(args.real_logs), args.rows, np.random.default_rng([args.seed, 1]))
+        if real is None:
+            print(f"-- 3-D real flight logs: SKIPPED, no .csv/.mcap logs in {args.real_logs}")
+        else:
+            cases.append(("3-D real flight logs", *real))
+        cases.append(("3-D pilot_sim flights (synthetic)", *demonstration_features(
+            Path(args.real_features), args.rows, np.random.default_rng([args.seed, 2]), REAL_COLUMNS)))
     cfg = GNGConfig()
     t = time.perf_counter()
     GrowingNeuralGas(max_nodes=4, passes=1, random_state=0).fit(cases[0][1][:500])
@@ -131,7 +165,8 @@ def main(argv=None) -> int:
         print(f"   fit time   : GNG {t_gng:.3f} s  KMeans {t_km:.3f} s  ratio GNG/KMeans {t_gng / t_km:.2f}  "
               f"(target <= 1.00)")
         ok_qe, ok_t = qe_gng / qe_km <= 1.05, t_gng <= t_km
-        print(f"   result     : quantisation error {'PASS' if ok_qe else 'FAIL'}, fit time {'PASS' if ok_t else 'FAIL'}")
+        print(f"   result     : quantisation error {'PASS' if ok_qe else 'FAIL'}, "
+              f"fit time {'PASS' if ok_t else 'FAIL'}")
         ok = ok and ok_qe and ok_t
     return 0 if ok else 1
 

@@ -497,3 +497,15 @@ def test_models_do_not_depend_on_the_number_of_numba_threads():
     finally:
         numba.set_num_threads(n0)
     assert len(set(fits)) == 1
+
+
+def test_benchmark_real_log_input_is_the_windows_of_the_shared_real_logs(shared_data):
+    """benchmarks/bench_gng.py's 3-D real input: v, v_z, psi_dot windows of ../shared/data/real's logs (read with
+    read_log, windowed by flight_features), resampled to the requested rows; None for a folder without logs."""
+    from benchmarks.bench_gng import real_log_features
+
+    X, how = real_log_features(shared_data / "real", 5000, np.random.default_rng(0))
+    assert X.shape == (5000, 3) and np.isfinite(X).all()
+    assert "dji_air2s_airdata.csv" in how and ".mcap" in how and "RESAMPLED WITH REPLACEMENT" in how
+    assert 300 < len(np.unique(X, axis=0)) < 5000          # hundreds of distinct real windows, duplicated
+    assert real_log_features(shared_data / "no such folder", 10, np.random.default_rng(0)) is None
