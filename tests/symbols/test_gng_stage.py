@@ -81,9 +81,10 @@ def test_stage_without_real_flights_and_twice_byte_identical(workdir):
     outs = ["models/gng/sim.npz", "models/gng/real.npz", "data/symbols/segments_sim.parquet",
             "data/symbols/segments_real.parquet", "reports/gng_sim.json", "reports/gng_real.json"]
     first = {p: (workdir / p).read_bytes() for p in outs}
-    assert json.loads(first["reports/gng_real.json"]) == {"features": ["v", "v_z", "psi_dot"], "n_samples": 0, "fit_samples": 0, "fitted": False, "nodes": 0,
-                               "edges": 0, "quantisation_error": None, "n_iter": 0, "converged": False,
-                               "max_nodes": 5}
+    assert json.loads(first["reports/gng_real.json"]) == {"features": ["v", "v_z", "psi_dot"], "n_samples": 0,
+                                                           "fit_samples": 0, "fitted": False, "nodes": 0,
+                                                           "edges": 0, "quantisation_error": None, "n_iter": 0,
+                                                           "converged": False, "max_nodes": 5}
     assert read_table("data/symbols/segments_real.parquet", "segments").height == 0
     real = load_gng(workdir / "models/gng/real.npz")
     assert real.max_nodes == 5 and not hasattr(real, "cluster_centers_")
