@@ -74,6 +74,7 @@ stages:
     - pilot_sim
     outs:
     - data/interim/pilot_sim
+    - data/interim/pilot_truth.parquet
   ingest:
     cmd: python -m pipeline.stages.ingest
     deps:
@@ -451,6 +452,7 @@ stages:
     - reports/plots/min_separation.csv
     - reports/plots/separation_violation.csv
     - reports/eval/headline.json
+    - reports/eval/compare.json
     metrics:
     - reports/metrics/sim.json:
         cache: false
@@ -466,6 +468,70 @@ stages:
         cache: false
     - reports/metrics/sim_ortools.json:
         cache: false
+  ablations:
+    cmd: python -m pipeline.stages.ablations
+    deps:
+    - data/scenarios/missions.parquet
+    - data/scenarios/targets.parquet
+    - data/scenarios/obstacles.parquet
+    - data/demos/plans
+    - data/symbols/segments_sim.parquet
+    - models/worldmodel
+    - models/qlearning/qtable.npz
+    - pipeline/__init__.py
+    - pipeline/baselines/__init__.py
+    - pipeline/baselines/common.py
+    - pipeline/baselines/qlearning.py
+    - pipeline/batches.py
+    - pipeline/config.py
+    - pipeline/control/__init__.py
+    - pipeline/control/context.py
+    - pipeline/control/field.py
+    - pipeline/control/filters.py
+    - pipeline/errors.py
+    - pipeline/evaluation/__init__.py
+    - pipeline/evaluation/ablations.py
+    - pipeline/evaluation/metrics.py
+    - pipeline/expert/__init__.py
+    - pipeline/expert/config.py
+    - pipeline/expert/ga.py
+    - pipeline/expert/localsearch.py
+    - pipeline/expert/objective.py
+    - pipeline/expert/planner.py
+    - pipeline/expert/rf.py
+    - pipeline/inference
+    - pipeline/io.py
+    - pipeline/parallel.py
+    - pipeline/params.py
+    - pipeline/reports/ablation_figures.py
+    - pipeline/reports/common.py
+    - pipeline/scenarios.py
+    - pipeline/schemas.py
+    - pipeline/stages/__init__.py
+    - pipeline/stages/ablations.py
+    - pipeline/stages/common.py
+    - pipeline/symbols/__init__.py
+    - pipeline/symbols/features.py
+    - pipeline/symbols/mission.py
+    - pipeline/symbols/motion.py
+    - pipeline/symbols/route.py
+    - pipeline/symbols/spatial.py
+    - pipeline/worldmodel/__init__.py
+    - pipeline/worldmodel/config.py
+    - pipeline/worldmodel/demos.py
+    - pipeline/worldmodel/metrics.py
+    - pipeline/worldmodel/model.py
+    params:
+    - ablations
+    - planner
+    - expert
+    - worldmodel
+    outs:
+    - models/worldmodel_curve
+    - data/eval/ablations.parquet
+    - data/eval/equal_fleet.parquet
+    - reports/eval/ablations.json
+    - reports/figures/fig_learning_curve.png
   belief_correction:
     cmd: python -m pipeline.stages.belief_correction
     deps:
@@ -473,6 +539,7 @@ stages:
     - models/gng/real.npz
     - data/flights/flights.parquet
     - data/flights/samples
+    - data/interim/pilot_truth.parquet
     - pipeline/__init__.py
     - pipeline/batches.py
     - pipeline/config.py
@@ -504,6 +571,8 @@ stages:
     - pipeline/symbols/gng.py
     params:
     - belief_correction
+    - features.real_window_s
+    - features.real_v_eps
     outs:
     - data/eval/belief.parquet
     - reports/eval/belief.json
@@ -583,6 +652,9 @@ stages:
     - data/eval/sim_flights.parquet
     - data/eval/sim_logs.parquet
     - reports/eval/headline.json
+    - reports/eval/compare.json
+    - reports/eval/ablations.json
+    - reports/figures/fig_learning_curve.png
     - reports/eval/summary.json
     - reports/metrics/sim.json
     - reports/metrics/sim_proposed_pf.json

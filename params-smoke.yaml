@@ -19,3 +19,7 @@ evaluate_sim:
   ortools_solutions: 5
   n_jobs: 1
   log_missions: 2
+ablations:
+  n_missions: 6
+  n_jobs: 1
+  chunk_size: 10

@@ -113,6 +113,10 @@ pilot_sim:               # synthetic human-piloted indoor flights (AirData CSV +
   pos_noise: 0.01        # VIO position noise std [m]
   drift: 0.003           # VIO drift random walk [m / sqrt(s)]
   heading_wobble_deg: 4.0  # pilot heading wobble std [deg]
+  vel_noise: 0.02        # std of the white noise on the logged velocity [m/s]
+  p_not_nearest: 0.15    # chance a pilot claims its second-nearest unclaimed target (an occasional crossing)
+  p_detour: 0.3          # chance a leg is flown through a lateral detour point
+  detour_m: 0.4          # largest lateral offset of a detour point from the leg's midpoint [m]
   no_fix_s: 1.5          # first seconds logged without a position fix (lat = lon = 0), as DJI logs do
   origin_lat: 44.4027    # geodetic origin of the arena [deg] (a lab in Genoa)
   origin_lon: 8.9605     # geodetic origin of the arena [deg]
@@ -162,15 +166,16 @@ worldmodel:              # dictionaries, reference distributions, transitions (s
   fig_top_k: 15          # figures: symbols shown per axis, the rest aggregated into 'other'
 
 planner:                 # online active-inference planner (pipeline.inference, DESIGN §5.3-§5.4)
-  rule: free_energy            # selection score: free_energy = Δ + surprise (default); delta = the paper's pure argmin Δ
+  rule: delta                  # selection score: delta = the paper's argmin Δ (default); free_energy = Δ + surprise (an ablation)
   lambda_mission: 1.0          # λ_Msn of the total abnormality
   lambda_route: 1.0            # λ_Rte
   lambda_motion: 1.0           # λ_Mot
   mission:
-    beta: 6.0                  # likelihood precision β_Msn of softmax(−β J)
+    beta: 12.0                 # likelihood precision β_Msn of softmax(−β J) (calibrated on training missions)
     kappa: 2.0                 # weight κ of the relative cost excess in J_Msn
-    tau: 1.0                   # mismatch J(∅) of the novelty symbol (1 = a word sharing no letter)
-    delta_tie: 1.0             # candidates within δ of the best score are ranked by cost
+    kappa_plan: 100.0          # weight of the mission cost's relative excess over the cheapest candidate's in the swarm-size J
+    tau: 0.5                   # mismatch J(∅) of the novelty symbol (1 = a word sharing no letter)
+    delta_tie: 0.05            # tie tolerance [nats]: candidates within δ of the least Δ are ranked by cost
     q_top: 2                   # swarm sizes tried: the most probable under P(Q_used | N bucket)
     q_min_prob: 0.05           # ... with at least this probability (the most probable always)
     n_phrases: 8               # most probable mission phrases of the context turned into allocations
@@ -185,12 +190,12 @@ planner:                 # online active-inference planner (pipeline.inference, 
     service_s: 8.0             # hover time per target in the workload W = L + v·service·n [s]
   route:
     beta: 3.0                  # likelihood precision β_Rte
-    kappa: 6.0                 # weight κ of the relative cost excess in J_Rte
+    kappa: 20.0                # weight κ of the relative cost excess in J_Rte (calibrated on training missions)
     tau: 1.0                   # mismatch J(∅) of the novelty symbol (1 = the largest edit distance)
-    delta_tie: 0.3             # candidates within δ of the best score are ranked by cost
+    delta_tie: 0.05            # tie tolerance [nats]: candidates within δ of the least Δ are ranked by cost
     n_words: 20                # most probable route words of the mission word turned into orders
     generic: true              # also score the nearest-neighbour and angular-sweep (cw, ccw) orders
-    polish: true               # 2-opt polish of the chosen order (an ablation: reported both ways)
+    polish: true               # 2-opt polish of the chosen order, one more candidate flown only if the rule prefers it (an ablation)
     w_len: 1.0                 # ω_L: weight of the route length [per m]
     w_obs: 10.0                # route length inside obstacles inflated by d_min_obs counts (1 + w_obs) times (= expert mu_obs)
     w_turn: 20.0               # ω_T: weight of J_turn = Σ|heading change| at targets [m per rad]
@@ -198,10 +203,10 @@ planner:                 # online active-inference planner (pipeline.inference, 
     cost_reference: instance   # ĉ: the expert's typical cost scaled so the cheapest candidate is typical (instance), or unscaled (expert)
   motion:
     enabled: true              # motion level on (off: track the nominal leg at cruise speed, no avoidance)
-    beta: 4.0                  # likelihood precision β_Mot
-    kappa: 4.0                 # weight κ of the relative cost excess in J_Mot
+    beta: 6.0                  # likelihood precision β_Mot (calibrated on training missions, closed loop)
+    kappa: 40.0                # weight κ of the relative cost excess in J_Mot
     tau: 1.5                   # mismatch J(∅) of the novelty symbol
-    delta_tie: 0.2             # candidates within δ of the best score are ranked by cost
+    delta_tie: 0.05            # tie tolerance [nats]: candidates within δ of the least Δ are ranked by cost
     top_k: 8                   # motion letters scored per tick: the most probable under the prior
     period_s: 1.0              # a motion decision every this many seconds
     horizon_s: 3.0             # one-step-ahead prediction horizon of a candidate letter [s]
@@ -267,6 +272,14 @@ evaluate_sim:            # every planner on the unseen test missions (stage `eva
   backend: joblib        # joblib | dask
   dask_scheduler: null   # address of a running dask scheduler (null = a LocalCluster)
   chunk_size: 25         # missions per parallel task
+
+ablations:               # what decides the plan: the planner under named variants and a learning curve (stage `ablations`)
+  n_missions: null       # test missions planned per variant (null = all)
+  fractions: [0.01, 0.05, 0.2]   # learning curve: world models from these shares of the training demonstrations (1.0 = the default model)
+  seed: 5                # seed of the nested subsets of training missions
+  tol: 0.05              # argmin Δ tolerance of the decision shares [nats]
+  n_jobs: 2              # worker processes (-1 = all cores)
+  chunk_size: 50         # missions per parallel task
 
 belief_correction:       # HMM belief correction of the real-flight motion letters (stage `belief_correction`)
   alpha: 0.5             # Dirichlet pseudo-count added to every letter bigram count

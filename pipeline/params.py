@@ -21,6 +21,7 @@ SECTIONS: dict[str, str] = {
     "simulation": "pipeline.control.simulator:SimConfig",
     "qlearning": "pipeline.baselines.qlearning:QLearningConfig",
     "evaluate_sim": "pipeline.evaluation.simulated:EvaluationConfig",
+    "ablations": "pipeline.evaluation.ablations:AblationConfig",
     "belief_correction": "pipeline.evaluation.belief_correction:BeliefConfig",
     "success_rate": "pipeline.evaluation.success:SuccessConfig",
 }

@@ -82,19 +82,40 @@ SCHEMAS: dict[str, pa.Schema] = {
         ("delta_motion", f64), ("delta_total", f64)],
         nullable=("division_ari", "order_tau", "order_ned", "order_tau_undirected", "delta_mission", "delta_route",
                   "delta_motion", "delta_total")),
-    "sim_flights": _s("sim_flights", "evaluate_sim", 1, [
+    # motion_*_share: of the flight's motion decisions, Δ flat (within 0.05 nats) / the least Δ executed;
+    # delta_pre/post/late: mean motion Δ before, just after and long after the first new target (NaN: none)
+    "sim_flights": _s("sim_flights", "evaluate_sim", 2, [
         ("mission_id", i64), ("n_targets", i32), ("planner", utf8), ("filter", utf8), ("new_target", boolean),
         ("makespan", f64), ("flown_distance", f64), ("min_sep", f64), ("sep_violation_s", f64), ("min_obs_clear", f64),
         ("inside_obstacle_s", f64), ("n_flagged", i32), ("rmse_est", f64), ("rmse_raw", f64), ("heading_rate", f64),
-        ("jerk", f64), ("motion_delta", f64), ("n_decisions", i32), ("n_uavs", i32)],
-        nullable=("heading_rate", "jerk", "motion_delta", "rmse_est", "rmse_raw")),
+        ("jerk", f64), ("motion_delta", f64), ("n_decisions", i32), ("n_uavs", i32), ("motion_flat_share", f64),
+        ("motion_argmin_share", f64), ("delta_pre", f64), ("delta_post", f64), ("delta_late", f64)],
+        nullable=("heading_rate", "jerk", "motion_delta", "rmse_est", "rmse_raw", "motion_flat_share",
+                  "motion_argmin_share", "delta_pre", "delta_post", "delta_late")),
     "sim_timings": _s("sim_timings", "evaluate_sim", 1, [
         ("mission_id", i64), ("planner", utf8), ("phase", utf8), ("latency_s", f64)]),
+    # beyond DESIGN §4 (pilot_sim): the synthetic pilots' noise-free flown state per logged sample (scoring only)
+    "pilot_truth": _s("pilot_truth", "pilot_sim", 1, [
+        ("experiment_id", utf8), ("uav_id", i32), ("t", f64), ("x", f64), ("y", f64), ("z", f64), ("vx", f64),
+        ("vy", f64), ("vz", f64)]),
+    # beyond DESIGN §4 (ablations): the proposed planner per test mission under each variant, its decision counts
+    "ablations": _s("ablations", "ablations", 1, [
+        ("mission_id", i64), ("n_targets", i32), ("variant", utf8), ("n_uavs", i32), ("objective", f64),
+        ("cost_vs_expert", f64), ("distance", f64), ("completion_s", f64), ("delta_mission", f64),
+        ("delta_route", f64), ("delta_motion", f64),
+        *[(f"{lvl}_{k}", i32) for lvl in ("mission", "route", "motion") for k in ("n", "argmin", "tie", "flat")],
+        ("mission_model", i32)], nullable=("cost_vs_expert", "delta_motion")),
+    # beyond DESIGN §4 (ablations): the proposed planner and Q-learning with the same number of UAVs, per mission
+    "equal_fleet": _s("equal_fleet", "ablations", 1, [
+        ("mission_id", i64), ("n_targets", i32), ("n_uavs_proposed", i32), ("n_uavs_qlearning", i32),
+        ("distance_proposed", f64), ("distance_qlearning", f64), ("completion_proposed", f64),
+        ("completion_qlearning", f64)]),
     # beyond DESIGN §4 (belief_correction): per real window, its start position and its letters
-    "belief": _s("belief", "belief_correction", 1, [
+    # truth: the window's ground-truth letter where the log has one (pilot_sim), else null
+    "belief": _s("belief", "belief_correction", 2, [
         ("experiment_id", utf8), ("flight_id", utf8), ("uav_id", i32), ("window", i32), ("t0", f64), ("t1", f64),
         ("x", f64), ("y", f64), ("z", f64), ("observed", i32), ("prior", i32), ("forecast", i32), ("corrected", i32),
-        ("decoded", i32), ("loglik", f64), ("n_train_windows", i64)], nullable=("x", "y", "z")),
+        ("decoded", i32), ("truth", i32), ("loglik", f64), ("n_train_windows", i64)], nullable=("x", "y", "z", "truth")),
     # beyond DESIGN §4 (success_rate): per real experiment, the four success levels (null = not applicable)
     "success": _s("success", "success_rate", 1, [
         ("experiment_id", utf8), ("n_flights", i32), ("synthetic", boolean), ("targets", utf8),

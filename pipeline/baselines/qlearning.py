@@ -124,6 +124,16 @@ def _allowed(cands: np.ndarray, cur: int, last_uav: bool, A: int) -> np.ndarray:
     return ok
 
 
+def _exact_fleet(ok: np.ndarray, cur: int, n_left: int, n_started: int, n_fleet: int) -> np.ndarray:
+    """The allowed actions when exactly ``n_fleet`` UAVs must fly: the current UAV must go home once the targets
+    left are just enough to give each UAV not yet launched one (n_left <= n_fleet − n_started), and the policy
+    chooses among the rest as usual (the last UAV already cannot return early)."""
+    if cur != 0 and n_started < n_fleet and n_left <= n_fleet - n_started:
+        ok = np.zeros_like(ok)
+        ok[-1] = True
+    return ok
+
+
 def _rollout(
     m: _Mission,
     enc: _Encoder,
@@ -134,8 +144,10 @@ def _rollout(
     n_fleet: int,
     pi_e: np.ndarray | None = None,
     learn: tuple | None = None,
+    exact: bool = False,
 ) -> tuple[list[list[int]], float]:
-    """One construction; with ``learn`` = (alpha, gamma, bonus) the Q-learning update is applied in place."""
+    """One construction; with ``learn`` = (alpha, gamma, bonus) the Q-learning update is applied in place.
+    ``exact``: exactly ``n_fleet`` UAVs fly (see :func:`_exact_fleet`)."""
     unvisited = np.ones(m.n + 1, dtype=bool)
     unvisited[0] = False
     routes: list[list[int]] = [[]]
@@ -146,6 +158,8 @@ def _rollout(
     s = enc.state(m.letters[0], enc.H - 1, 0, m.share)
     cands = _candidates(m.C, cur, unvisited, k)
     ok = _allowed(cands, cur, len(routes) >= n_fleet, A)
+    if exact:
+        ok = _exact_fleet(ok, cur, int(unvisited.sum()), len(routes), n_fleet)
     while True:
         if rng is not None and rng.random() < eps:
             a = int(rng.choice(np.flatnonzero(ok)))
@@ -178,6 +192,8 @@ def _rollout(
             s2 = enc.state(m.letters[cur], h, served, m.share)
             cands2 = _candidates(m.C, cur, unvisited, k)
             ok2 = _allowed(cands2, cur, len(routes) >= n_fleet, A)
+            if exact:
+                ok2 = _exact_fleet(ok2, cur, int(unvisited.sum()), len(routes), n_fleet)
         if learn is not None:
             alpha, gamma, bonus = learn
             shaped = r + (bonus * pi_e[s, a] if pi_e is not None else 0.0)
@@ -457,9 +473,17 @@ class QLearningPlanner(RouteBaseline):
             self.motion = MotionLevel(Lexicon(world_model), MotionLevelConfig(), "delta", None, None)
             self._fallback_letter = int(np.argmax(model.q_motion.sum(axis=0)))
 
-    def solve(self, instance: MissionInstance, rng: np.random.Generator) -> list[list[int]]:
+    def solve(self, instance: MissionInstance, rng: np.random.Generator, n_uavs: int | None = None
+              ) -> list[list[int]]:
+        """The greedy policy's routes; ``n_uavs``: exactly that many UAVs fly (the state's expected share becomes
+        N / n_uavs) — the comparison at equal swarm size."""
         m = _Mission(instance, self.enc, self.field_config)
-        routes, _ = _rollout(m, self.enc, self.field_config, self.model.q_route, None, 0.0, instance.n_uavs)
+        if n_uavs is None:
+            routes, _ = _rollout(m, self.enc, self.field_config, self.model.q_route, None, 0.0, instance.n_uavs)
+            return routes
+        q = int(min(max(1, n_uavs), instance.n_uavs, instance.n_targets))
+        m.share = instance.n_targets / q
+        routes, _ = _rollout(m, self.enc, self.field_config, self.model.q_route, None, 0.0, q, exact=True)
         return routes
 
     def motion_step(self, ctx):

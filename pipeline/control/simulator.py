@@ -100,6 +100,12 @@ class SimResult:
     n_decisions: int
     motion_delta: float             # mean motion Δ of the decisions (NaN without a motion level)
     wall_s: float
+    n_delta_scored: int = 0         # motion decisions that scored candidates by Δ (0: a motion level without Δ)
+    n_delta_flat: int = 0           # ... whose candidates' Δ all lay within 0.05 nats (Δ cannot choose)
+    n_delta_argmin: int = 0         # motion decisions that executed a letter within 0.05 nats of the least Δ
+    delta_pre: float = float("nan")   # mean motion Δ of the decisions in the 30 s before the first new target
+    delta_post: float = float("nan")  # ... in the 15 s after it
+    delta_late: float = float("nan")  # ... from 30 s to 90 s after it
 
     def log_table(self, mission_id: int, planner: str) -> pl.DataFrame:
         """The per-tick log as the ``sim_log`` table (write it with ``pipeline.io.write_table(.., "sim_log")``)."""
@@ -174,6 +180,10 @@ def simulate(instance: MissionInstance, planner: OnlinePlanner, config: SimConfi
     inside = 0.0
     n_dec = 0
     sum_delta = 0.0
+    n_flat = n_arg = n_scored = 0
+    dec_t: list[float] = []
+    dec_d: list[float] = []
+    t_event = min((e.t for e in events), default=math.nan)
     ks = par[R_KATT] * par[R_DSAT]
     t = 0.0
     t_end = float(np.max(np.where(np.isfinite(deadline), deadline, 0.0))) + 1.0
@@ -246,6 +256,13 @@ def simulate(instance: MissionInstance, planner: OnlinePlanner, config: SimConfi
                     letter_delta[q] = choice.delta
                     n_dec += 1
                     sum_delta += choice.delta
+                    lo, hi = getattr(choice, "delta_min", math.nan), getattr(choice, "delta_max", math.nan)
+                    if math.isfinite(choice.delta) and math.isfinite(lo):      # a motion level that scores Δ
+                        n_scored += 1
+                        n_flat += int(hi - lo <= DELTA_TOL)
+                        n_arg += int(choice.delta <= lo + DELTA_TOL)
+                    dec_t.append(t)
+                    dec_d.append(choice.delta)
             if hover_until[q] >= 0:            # hold the target: the attraction alone at low speed
                 att, _, _, _, _, _ = field_at(x[:3], x[3:], goal, t, static, dynamic, others[:, :3], others[:, 3:],
                                               depot, par)
@@ -330,9 +347,27 @@ def simulate(instance: MissionInstance, planner: OnlinePlanner, config: SimConfi
            else pl.DataFrame(schema=SIM_LOG_COLUMNS))
     makespan = float(np.nanmax(done_t)) if not flagged and np.isfinite(done_t).any() else (
         0.0 if not used else float("inf"))
+    windows = _event_windows(np.asarray(dec_t), np.asarray(dec_d), t_event)
     return SimResult(log=log, decision=decision, instance=inst, routes=routes, makespan=makespan, done_t=done_t,
                      flagged=flagged, visited=visited, min_sep=float(min_sep), sep_violation_s=float(sep_viol),
                      min_obs_clear=float(min_clear), inside_obstacle_s=float(inside),
                      rmse_est=float(math.sqrt(err2 / n_err)) if n_err else float("nan"),
                      rmse_raw=float(math.sqrt(raw2 / n_err)) if n_err else float("nan"), n_decisions=n_dec,
-                     motion_delta=sum_delta / n_dec if n_dec else float("nan"), wall_s=time.perf_counter() - t_wall)
+                     motion_delta=sum_delta / n_dec if n_dec else float("nan"), wall_s=time.perf_counter() - t_wall,
+                     n_delta_scored=n_scored, n_delta_flat=n_flat, n_delta_argmin=n_arg, delta_pre=windows[0],
+                     delta_post=windows[1],
+                     delta_late=windows[2])
+
+
+DELTA_TOL = 0.05   # nats: the tolerance of "Δ cannot choose" and "executed the least Δ" (the planner's tie tolerance)
+EVENT_WINDOWS = ((-30.0, 0.0), (0.0, 15.0), (30.0, 90.0))   # s around the first new target: before, after, settled
+
+
+def _event_windows(t: np.ndarray, delta: np.ndarray, t_event: float) -> tuple[float, float, float]:
+    """Mean motion Δ of the decisions in each of :data:`EVENT_WINDOWS` around the first new target (NaN without
+    one, or for a window without decisions)."""
+    out = []
+    for a, b in EVENT_WINDOWS:
+        sel = (t >= t_event + a) & (t < t_event + b) & np.isfinite(delta) if math.isfinite(t_event) else np.zeros(0, bool)
+        out.append(float(delta[sel].mean()) if sel.any() else float("nan"))
+    return out[0], out[1], out[2]

@@ -11,7 +11,14 @@ For every window t of a flight (predicting t from what was known at t-1):
 - ``corrected`` = argmax_j α_t,  α_t ∝ (α_{t-1} T) ⊙ b(y_t)  — the belief corrected by the observation y_t;
 - ``decoded``   = hmmlearn's Viterbi path of the whole sequence — an offline reference, not an online one.
 
-``ℓ_t`` (the GNG letter of window t) is the reference each is scored against. The forward filter is causal
+What each is scored against (DESIGN §5.6): the corrected belief α_t has seen window t, so scoring it against
+``ℓ_t`` (the GNG letter of that same noisy window) is low by construction and is not done. Where a ground truth
+exists — ``truth``, the GNG letter of the window computed from the noise-free flown state that ``pilot_sim``
+writes (:func:`truth_letters`) — the observed letter, the prior, the forecast and the corrected belief are all
+scored against it, and "correction lowers the error" means the corrected belief is closer to the truth than the
+observed letter. Without a truth (every real log) only the predictions made before window t is seen — the prior
+and the forecast — are scored, against the observed ``ℓ_t``; the corrected belief cannot be scored there.
+The forward filter is causal
 (filtered, not smoothed: a smoothed posterior is not online); its log-likelihood equals hmmlearn's
 ``GaussianHMM.score`` on the same model (tested). Evaluation never scores an experiment with statistics
 learned on that experiment: ``protocol = "loeo"`` (leave one experiment out) or ``"chronological"`` (only
@@ -34,7 +41,9 @@ from pipeline.schemas import polars_schema
 __all__ = ["BeliefConfig", "transition_counts", "transition_matrix", "letter_emissions", "log_emission",
            "forward_filter", "gaussian_hmm", "step_matrices", "correct_sequence", "stationary", "sequences",
            "evaluate_experiments", "window_positions", "BELIEF_COLUMNS", "experiment_summary",
-           "chronological_order"]
+           "chronological_order", "truth_letters", "with_truth", "LETTERS"]
+
+LETTERS = ("observed", "prior", "forecast", "corrected", "decoded")   # the letter columns of the belief table
 
 LOG_2PI = np.log(2.0 * np.pi)
 
@@ -238,6 +247,7 @@ def evaluate_experiments(segments: pl.DataFrame, Z: np.ndarray, centers: np.ndar
                 "window": s["window"], "t0": s["t0"], "t1": s["t1"], "observed": letters.astype(np.int32),
                 "prior": res["prior"].astype(np.int32), "forecast": res["forecast"].astype(np.int32),
                 "corrected": res["corrected"].astype(np.int32), "decoded": res["decoded"].astype(np.int32),
+                "truth": pl.Series([None] * len(letters), dtype=pl.Int32),
                 "loglik": np.full(len(letters), res["loglik"] / len(letters)),
                 "n_train_windows": np.full(len(letters), len(idx), np.int64)}))
     if not rows:
@@ -261,21 +271,85 @@ BELIEF_COLUMNS = polars_schema("belief")   # declared once, in pipeline/schemas.
 
 
 def experiment_summary(table: pl.DataFrame) -> pl.DataFrame:
-    """Per experiment: windows scored (those with a prediction), error rates of the prior, forecast and
-    corrected letters against the observed ones, corrections (prior wrong, corrected right) and the mean
-    log-likelihood per window."""
+    """Per experiment, over the windows that have a prediction (t >= 1 of a run):
+
+    - ``prior_error``, ``forecast_error``: the predictions made before window t is seen, against the observed
+      letter ℓ_t (defined for every log);
+    - ``truth_<letter>_error`` for observed, prior, forecast, corrected and decoded: against the ground truth,
+      over the windows that have one (null when the experiment has none — every real log);
+    - ``n_truth`` windows with a truth, ``n_corrections`` (observed letter wrong, corrected right, against the
+      truth), the mean log-likelihood per window and the training windows used."""
     scored = table.filter(pl.col("prior") >= 0)
+    truth = pl.col("truth").is_not_null()
+
+    def vs_truth(c):
+        return pl.when(truth.sum() > 0).then((pl.col(c) != pl.col("truth")).filter(truth).mean()).otherwise(None)
+
     return (scored.group_by("experiment_id", maintain_order=True)
             .agg(n_windows=pl.len(),
                  prior_error=(pl.col("prior") != pl.col("observed")).mean(),
                  forecast_error=(pl.col("forecast") != pl.col("observed")).mean(),
-                 corrected_error=(pl.col("corrected") != pl.col("observed")).mean(),
-                 decoded_error=(pl.col("decoded") != pl.col("observed")).mean(),
-                 n_corrections=((pl.col("prior") != pl.col("observed"))
-                                & (pl.col("corrected") == pl.col("observed"))).sum().cast(pl.Int64),
+                 n_truth=truth.sum().cast(pl.Int64),
+                 **{f"truth_{c}_error": vs_truth(c) for c in LETTERS},
+                 n_corrections=(truth & (pl.col("observed") != pl.col("truth"))
+                                & (pl.col("corrected") == pl.col("truth"))).sum().cast(pl.Int64),
                  loglik_per_window=pl.col("loglik").mean(),
                  n_train_windows=pl.col("n_train_windows").first())
             .sort("experiment_id"))
+
+
+def truth_letters(segments: pl.DataFrame, samples: pl.DataFrame, flights: pl.DataFrame, truth: pl.DataFrame,
+                  model, feature_config) -> pl.DataFrame:
+    """The ground-truth letter of every window of the flights that have a truth: each logged sample's velocity
+    replaced by the noise-free one (``truth``: the ``pilot_truth`` table, matched by experiment, UAV and the
+    nearest log time within half a sample), windowed exactly as the observed samples
+    (:func:`pipeline.symbols.features.flight_features` with the same ``feature_config``; a sample without an
+    observed velocity stays without one, so the windows coincide), then lettered by the same GNG ``model``.
+    Returns (flight_id, window, truth) for the windows whose every sample had a truth."""
+    from pipeline.symbols.features import REAL_FEATURES, flight_features
+
+    empty = pl.DataFrame(schema={"flight_id": pl.Utf8, "window": pl.Int32, "truth": pl.Int32})
+    if truth is None or truth.height == 0 or segments.height == 0:
+        return empty
+    ids = flights.select("flight_id", "experiment_id", pl.col("uav_id").cast(pl.Int32))
+    tr = (truth.join(ids, on=["experiment_id", "uav_id"], how="inner")
+          .select("flight_id", pl.col("t").alias("t_truth"), pl.col("vx").alias("tvx"), pl.col("vy").alias("tvy"),
+                  pl.col("vz").alias("tvz"))
+          .sort("flight_id", "t_truth"))
+    if tr.height == 0:
+        return empty
+    s = samples.join(tr.select("flight_id").unique(), on="flight_id", how="semi").sort("flight_id", "t")
+    dt = float(np.median(np.diff(s["t"].to_numpy()[:2]))) if s.height > 1 else 0.1
+    j = s.join_asof(tr, left_on="t", right_on="t_truth", by="flight_id", strategy="nearest",
+                    tolerance=max(dt, 1e-6) / 2, check_sortedness=False)   # both sorted above
+    missing = j["tvx"].is_null()
+    j = j.with_columns(*(pl.when(pl.col(c).is_null()).then(None).otherwise(pl.col(f"t{c}")).alias(c)
+                         for c in ("vx", "vy", "vz")),
+                       valid=pl.col("valid") & ~missing)
+    win = flight_features(j.select(samples.columns), feature_config, flights)
+    if win.height == 0:
+        return empty
+    # a window is kept only where the observed window has the same samples (no sample lost for want of a truth)
+    lost = (j.filter(missing).select("flight_id", "t"))
+    out = win.select(pl.col("mission_or_flight_id").alias("flight_id"), "window", "t0", "t1",
+                     truth=pl.Series(model.predict(win.select(REAL_FEATURES).to_numpy()).astype(np.int32)))
+    if lost.height:
+        bad = (out.join(lost, on="flight_id", how="inner")
+               .filter((pl.col("t") >= pl.col("t0")) & (pl.col("t") <= pl.col("t1")))
+               .select("flight_id", "window").unique())
+        out = out.join(bad, on=["flight_id", "window"], how="anti")
+    obs = segments.select(pl.col("mission_or_flight_id").alias("flight_id"), "window", pl.col("t0").alias("_t0"))
+    return (out.join(obs, on=["flight_id", "window"], how="inner")
+            .filter(pl.col("t0") == pl.col("_t0"))           # the same window of the same samples
+            .select("flight_id", "window", "truth").sort("flight_id", "window"))
+
+
+def with_truth(table: pl.DataFrame, truth: pl.DataFrame) -> pl.DataFrame:
+    """The belief table with its ``truth`` column filled from :func:`truth_letters` (null where none)."""
+    if truth.height == 0:
+        return table
+    return (table.drop("truth").join(truth, on=["flight_id", "window"], how="left", maintain_order="left")
+            .select(list(BELIEF_COLUMNS)).cast(BELIEF_COLUMNS))
 
 
 def chronological_order(flights: pl.DataFrame) -> list[str]:

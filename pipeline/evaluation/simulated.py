@@ -220,6 +220,11 @@ def _flight_row(m, name, filt, res, event) -> dict:
         "jerk": float(np.nanmean(jerks)) if jerks else np.nan,
         "motion_delta": res.motion_delta,
         "n_decisions": res.n_decisions,
+        "motion_flat_share": res.n_delta_flat / res.n_delta_scored if res.n_delta_scored else None,
+        "motion_argmin_share": res.n_delta_argmin / res.n_delta_scored if res.n_delta_scored else None,
+        "delta_pre": res.delta_pre,
+        "delta_post": res.delta_post,
+        "delta_late": res.delta_late,
         "n_uavs": sum(1 for r in res.routes if r),
     }
 
@@ -340,6 +345,11 @@ FLIGHT_COLUMNS = {
     "motion_delta": pl.Float64,
     "n_decisions": pl.Int32,
     "n_uavs": pl.Int32,
+    "motion_flat_share": pl.Float64,
+    "motion_argmin_share": pl.Float64,
+    "delta_pre": pl.Float64,
+    "delta_post": pl.Float64,
+    "delta_late": pl.Float64,
 }
 TIMING_COLUMNS = {"mission_id": pl.Int64, "planner": pl.Utf8, "phase": pl.Utf8, "latency_s": pl.Float64}
 

@@ -23,6 +23,8 @@ __all__ = [
     "ROW_KEYS",
     "metric_files",
     "plot_tables",
+    "compare",
+    "new_target_delta",
 ]
 
 # per-N curves drawn by `dvc plots` and the report: (table, column, label)
@@ -168,3 +170,47 @@ def plot_tables(plans: pl.DataFrame, flights: pl.DataFrame, timings: pl.DataFram
         .with_columns(latency_ms=pl.col("latency_s") * 1e3)
     )
     return {"plans": plan, "flights": flights.filter(pl.col("filter") == filt), "timings": tim}
+
+
+def _ci(v) -> dict:
+    m, lo, hi, n = mean_ci(np.asarray(v, dtype=float))
+    return {"mean": _f(m), "ci_lo": _f(lo), "ci_hi": _f(hi), "n": int(n)}
+
+
+# per planner: plan-level metrics (every test mission) and closed-loop metrics (per filter for the proposed one)
+COMPARE_PLAN = ("objective_ratio", "distance", "completion_s", "division_ari", "order_tau", "order_tau_undirected",
+                "n_uavs")
+COMPARE_FLIGHT = ("makespan", "flown_distance", "min_sep", "sep_violation_s", "heading_rate", "jerk", "rmse_est",
+                  "rmse_raw", "n_uavs", "motion_flat_share", "motion_argmin_share")
+
+
+def compare(plans: pl.DataFrame, flights: pl.DataFrame) -> dict:
+    """Mean and 95 % interval of every compared metric for every planner (the closed-loop ones per filter, as
+    ``<planner>/<filter>``): what the claims compare, each with both intervals (reports/eval/compare.json)."""
+    p = with_ratios(plans.filter(pl.col("phase") == "plan"))
+    out: dict = {}
+    for (name,), g in p.group_by("planner", maintain_order=True):
+        out.setdefault(name, {}).update({k: _ci(g[k].to_numpy()) for k in COMPARE_PLAN if k in g.columns})
+    for (name, filt), g in flights.group_by("planner", "filter", maintain_order=True):
+        fin = g.filter(pl.col("makespan").is_finite())
+        out.setdefault(f"{name}/{filt}", {}).update(
+            {k: _ci((fin if k == "makespan" else g)[k].to_numpy()) for k in COMPARE_FLIGHT if k in g.columns})
+    return dict(sorted(out.items()))
+
+
+def new_target_delta(plans: pl.DataFrame, flights: pl.DataFrame, planner: str = "proposed") -> dict:
+    """How the abnormality responds to a new target: at the decision (Δ_total of the plan after the insertion minus
+    before it, per mission with an event) and in flight (the motion Δ in the windows before, just after and long
+    after the event, :data:`pipeline.control.simulator.EVENT_WINDOWS`, paired per flight)."""
+    p = plans.filter(pl.col("planner") == planner)
+    before = p.filter(pl.col("phase") == "plan").select("mission_id", pl.col("delta_total").alias("_b"))
+    after = p.filter(pl.col("phase") == "new_target").select("mission_id", pl.col("delta_total").alias("_a"))
+    j = after.join(before, on="mission_id")
+    f = flights.filter((pl.col("planner") == planner) & pl.col("new_target"))
+    f = f.filter(pl.col("delta_pre").is_finite() & pl.col("delta_post").is_finite() & pl.col("delta_late").is_finite())
+    return {"decision_before": _ci(j["_b"].to_numpy()), "decision_after": _ci(j["_a"].to_numpy()),
+            "decision_rise": _ci((j["_a"] - j["_b"]).to_numpy()),
+            "flight_pre": _ci(f["delta_pre"].to_numpy()), "flight_post": _ci(f["delta_post"].to_numpy()),
+            "flight_late": _ci(f["delta_late"].to_numpy()),
+            "flight_rise": _ci((f["delta_post"] - f["delta_pre"]).to_numpy()),
+            "flight_settled": _ci((f["delta_late"] - f["delta_pre"]).to_numpy())}

@@ -75,6 +75,11 @@ class PilotSimConfig:
     pos_noise: float = param(0.01, ge=0, doc="VIO position noise std [m]")
     drift: float = param(0.003, ge=0, doc="VIO drift random walk [m / sqrt(s)]")
     heading_wobble_deg: float = param(4.0, ge=0, doc="heading wobble std [deg]")
+    vel_noise: float = param(0.02, ge=0, doc="std of the white noise on the logged velocity [m/s]")
+    p_not_nearest: float = param(0.15, ge=0, le=1, doc="chance a pilot claims its second-nearest unclaimed target "
+                                                        "instead of the nearest (an occasional crossing)")
+    p_detour: float = param(0.3, ge=0, le=1, doc="chance a leg is flown through a lateral detour point")
+    detour_m: float = param(0.4, ge=0, doc="largest lateral offset of a detour point from the leg's midpoint [m]")
     no_fix_s: float = param(1.5, ge=0, doc="initial seconds logged without a position fix (lat = lon = 0)")
     origin_lat: float = param(44.4027, ge=-90, le=90, doc="geodetic origin of the arena [deg]")
     origin_lon: float = param(8.9605, ge=-180, le=180, doc="geodetic origin of the arena [deg]")

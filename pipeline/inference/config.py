@@ -14,10 +14,13 @@ Rule = Literal["free_energy", "delta"]
 
 @dataclass(frozen=True)
 class MissionLevelConfig:
-    beta: float = param(6.0, gt=0, doc="likelihood precision β_Msn of softmax(−β J)")
+    beta: float = param(12.0, gt=0, doc="likelihood precision β_Msn of softmax(−β J)")
     kappa: float = param(2.0, ge=0, doc="weight κ of the relative cost excess in J_Msn")
-    tau: float = param(1.0, ge=0, doc="mismatch J(∅) of the novelty symbol (1 = a word sharing no letter)")
-    delta_tie: float = param(1.0, ge=0, doc="candidates within δ of the best score are ranked by cost")
+    kappa_plan: float = param(100.0, ge=0, doc="weight of the mission cost's relative excess over the cheapest "
+                                             "candidate's in the swarm-size J (0 = off)")
+    tau: float = param(0.5, ge=0, doc="mismatch J(∅) of the novelty symbol (1 = a word sharing no letter)")
+    delta_tie: float = param(0.05, ge=0, doc="tie tolerance [nats]: candidates within δ of the best score are ranked "
+                                             "by cost")
     q_top: int = param(2, ge=1, doc="swarm sizes tried: the most probable under P(Q_used | N bucket)")
     q_min_prob: float = param(0.05, ge=0, le=1, doc="... with at least this probability (the most probable always)")
     n_phrases: int = param(8, ge=0, doc="most probable mission phrases of the context turned into allocations")
@@ -39,12 +42,14 @@ class MissionLevelConfig:
 @dataclass(frozen=True)
 class RouteLevelConfig:
     beta: float = param(3.0, gt=0, doc="likelihood precision β_Rte")
-    kappa: float = param(6.0, ge=0, doc="weight κ of the relative cost excess in J_Rte")
+    kappa: float = param(20.0, ge=0, doc="weight κ of the relative cost excess in J_Rte")
     tau: float = param(1.0, ge=0, doc="mismatch J(∅) of the novelty symbol (1 = the largest edit distance)")
-    delta_tie: float = param(0.3, ge=0, doc="candidates within δ of the best score are ranked by cost")
+    delta_tie: float = param(0.05, ge=0, doc="tie tolerance [nats]: candidates within δ of the best score are ranked "
+                                             "by cost")
     n_words: int = param(20, ge=0, doc="most probable route words of the mission word turned into orders")
     generic: bool = param(True, doc="also score the nearest-neighbour and angular-sweep (cw, ccw) orders")
-    polish: bool = param(True, doc="2-opt polish of the chosen order (an ablation: reported both ways)")
+    polish: bool = param(True, doc="2-opt polish of the chosen order proposed as one more candidate, flown only if "
+                                   "the rule prefers it (an ablation: reported both ways)")
     w_len: float = param(1.0, ge=0, doc="ω_L: weight of the route length [per m]")
     w_obs: float = param(10.0, ge=0, doc="route length inside obstacles inflated by d_min_obs counts (1 + w_obs) "
                                          "times (= expert mu_obs)")
@@ -61,10 +66,11 @@ class RouteLevelConfig:
 @dataclass(frozen=True)
 class MotionLevelConfig:
     enabled: bool = param(True, doc="motion level on (off: track the nominal leg at cruise speed, no avoidance)")
-    beta: float = param(4.0, gt=0, doc="likelihood precision β_Mot")
-    kappa: float = param(4.0, ge=0, doc="weight κ of the relative cost excess in J_Mot")
+    beta: float = param(6.0, gt=0, doc="likelihood precision β_Mot")
+    kappa: float = param(40.0, ge=0, doc="weight κ of the relative cost excess in J_Mot")
     tau: float = param(1.5, ge=0, doc="mismatch J(∅) of the novelty symbol")
-    delta_tie: float = param(0.2, ge=0, doc="candidates within δ of the best score are ranked by cost")
+    delta_tie: float = param(0.05, ge=0, doc="tie tolerance [nats]: candidates within δ of the best score are ranked "
+                                             "by cost")
     top_k: int = param(8, ge=1, doc="motion letters scored per tick: the most probable under the prior")
     period_s: float = param(1.0, gt=0, doc="a motion decision every this many seconds")
     horizon_s: float = param(3.0, gt=0, doc="one-step-ahead prediction horizon of a candidate letter [s]")
@@ -85,8 +91,8 @@ class MotionLevelConfig:
 
 @dataclass(frozen=True)
 class PlannerConfig:
-    rule: Rule = param("free_energy", doc="selection score: free_energy = Δ + surprise (default); delta = the "
-                                          "paper's pure argmin Δ")
+    rule: Rule = param("delta", doc="selection score: delta = the paper's argmin Δ (default); free_energy = Δ + "
+                                    "surprise")
     lambda_mission: float = param(1.0, ge=0, doc="λ_Msn of the total abnormality")
     lambda_route: float = param(1.0, ge=0, doc="λ_Rte")
     lambda_motion: float = param(1.0, ge=0, doc="λ_Mot")
@@ -97,6 +103,19 @@ class PlannerConfig:
 
     def __post_init__(self):
         check(self)
+
+    def rule_text(self) -> str:
+        """What selection this config applies, for captions and tables (computed, never written by hand)."""
+        ties = (self.mission.delta_tie, self.route.delta_tie, self.motion.delta_tie)
+        rule = "argmin Δ (the paper's rule)" if self.rule == "delta" else "argmin Δ + surprise (free energy)"
+        same = len(set(ties)) == 1
+        tie = (f"tie tolerance {ties[0]:g} nats" if same else
+               "tie bands " + " / ".join(f"{t:g}" for t in ties) + " nats (mission / route / motion)")
+        tie += ", ties broken by cost"
+        wide = max(ties) > 0.05
+        return (f"{rule}, {tie}" + (" (a band wider than 0.05 nats is a second, cost-based selection rule)"
+                                     if wide else "")
+                + ("; 2-opt polish proposed as one more route candidate" if self.route.polish else "; no polish"))
 
     @property
     def lambdas(self) -> dict[str, float]:

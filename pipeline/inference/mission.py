@@ -22,8 +22,10 @@ Scoring of an allocation a with flying UAV groups g (Eqs. likelihood_model … k
   tour's length inside obstacles inflated by d_min_obs;
   ĉ(o, w) is the same cost from the expert's statistics of w scaled to this instance: the word's mean
   tour length and its mean share of the mission's targets times this instance's N;
-- swarm size: J(Q_a, w) = |Q_a − w| over the Q values observed for the N bucket;
-- Δ_Msn(a) = Δ_Q + mean over UAVs of Δ_g, the same for the surprise; cost(a) = Σ_g c + μ_launch Q_a.
+- swarm size and mission cost: J(a, q) = |Q_a − q| + κ_plan · (C(a) − C_min) / C_min over the Q values q
+  observed for the N bucket, with C(a) = Σ_g c + μ_launch Q_a the candidate's mission cost and C_min the
+  cheapest candidate's (the mission cost scaled to what this instance admits);
+- Δ_Msn(a) = Δ_Q(a) + mean over UAVs of Δ_g, the same for the surprise; cost(a) = C(a).
 """
 from __future__ import annotations
 
@@ -269,20 +271,32 @@ def mission_candidates(lex: Lexicon, scene: Scene, config: MissionLevelConfig, q
                                      lex.grid.k_r))
             sources += [f"{src}@{int(r)}" for r in rots]
         if config.n_sweeps:
-            order = np.argsort(scene.theta[1:], kind="stable")
-            step = max(1, n // max(1, q * config.n_sweeps))
-            part = np.repeat(np.arange(q), [len(c) for c in np.array_split(np.arange(n), q)])
-            sw = np.empty((config.n_sweeps, n), dtype=np.int64)
-            for s in range(config.n_sweeps):
-                sw[s, np.roll(order, -s * step)] = part
-            rows.append(sw)
+            rows.append(_sweeps(scene, n, q, config.n_sweeps))
             sources += [f"sweep:{s}" for s in range(config.n_sweeps)]
+    if not rows:
+        # the model offers no allocation for any swarm size (a context no demonstration covers) and sweeps are off:
+        # one sweep per size, so that a plan still exists (as the route level falls back to its generic orders)
+        for q in qs:
+            rows.append(_sweeps(scene, n, q, 1))
+            sources.append("sweep:0")
     if not rows:
         return []
     A = _canon_rows(np.ascontiguousarray(np.vstack(rows).astype(np.int64)))
     _, first = np.unique(A, axis=0, return_index=True)
     keep = np.sort(first)
     return [Allocation(A[i], sources[i]) for i in keep]
+
+
+def _sweeps(scene: Scene, n: int, q: int, k: int) -> np.ndarray:
+    """``k`` angular sweep partitions: Q groups of consecutive targets by polar angle (equal counts), the start
+    rotated by n / (q k) targets each time."""
+    order = np.argsort(scene.theta[1:], kind="stable")
+    step = max(1, n // max(1, q * k))
+    part = np.repeat(np.arange(q), [len(c) for c in np.array_split(np.arange(n), q)])
+    sw = np.empty((k, n), dtype=np.int64)
+    for s in range(k):
+        sw[s, np.roll(order, -s * step)] = part
+    return sw
 
 
 # --------------------------------------------------------------------------------------------- scoring
@@ -330,11 +344,19 @@ class MissionScorer:
         inv = inv.reshape(-1)
         return Belief(*(o[inv] for o in out[:5])), out[5][inv], sup
 
-    def swarm_belief(self, qs: np.ndarray):
+    def swarm_belief(self, qs: np.ndarray, cost: np.ndarray | None = None):
+        """Belief over the swarm sizes of the N bucket of every candidate: J(a, q) = |Q_a − q| + κ_plan · e(a)
+        with e(a) = (C(a) − min C) / min C the relative excess of the candidate's mission cost (Eq. mission_cost,
+        launches included) over the cheapest candidate's — what this instance admits — and J(∅) = τ. With
+        ``cost`` None (or κ_plan = 0) the excess is 0 and the rows depend on Q_a only."""
         sup = self._q
         J = np.empty((len(qs), len(sup.ids) + 1))
         J[:, 0] = self.cfg.tau
         J[:, 1:] = np.abs(np.asarray(qs, dtype=float)[:, None] - self.lex.q_values[sup.ids][None, :])
+        if cost is not None and self.cfg.kappa_plan > 0:
+            c = np.asarray(cost, dtype=float)
+            lo = float(c.min())
+            J[:, 1:] += self.cfg.kappa_plan * ((c - lo) / lo if lo > 0 else np.zeros_like(c))[:, None]
         return score(J, sup.log_p, self.cfg.beta)
 
 
@@ -363,15 +385,12 @@ def score_allocations(lex: Lexicon, scene: Scene, allocs: list[Allocation], conf
         sel = (qs == q)[:, None] & used
         b, jmin, _ = sc.beliefs(ctx, masks[sel], cost_g[sel])
         d_g[sel], s_g[sel], j_g[sel], nov_g[sel], map_g[sel] = b.delta, b.surprise, jmin, b.novel_mass, b.map_mass
-    uq = np.unique(qs)
-    bq = sc.swarm_belief(uq)
-    dq = dict(zip(uq.tolist(), bq.delta))
-    sq = dict(zip(uq.tolist(), bq.surprise))
-    mean = lambda v: v.sum(axis=1) / qs  # noqa: E731
-    delta = np.array([dq[int(q)] for q in qs]) + mean(d_g)
-    surpr = np.array([sq[int(q)] for q in qs]) + mean(s_g)
-    sc_v = delta + surpr if rule == "free_energy" else delta
     cost = cost_g.sum(axis=1) + config.w_launch * qs
+    bq = sc.swarm_belief(qs, cost)
+    mean = lambda v: v.sum(axis=1) / qs  # noqa: E731
+    delta = bq.delta + mean(d_g)
+    surpr = bq.surprise + mean(s_g)
+    sc_v = delta + surpr if rule == "free_energy" else delta
     i = select(sc_v, cost, config.delta_tie)
     qi = int(qs[i])
     word_ids = np.array([lex.mission_id(int(m)) for m in masks[i, :qi]], dtype=np.int64)

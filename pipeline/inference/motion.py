@@ -50,9 +50,17 @@ def field_params(instance, expert_cfg=None) -> np.ndarray:
     """The field parameters of the motion primitives for ``instance``: the expert's RF gains (defaults of
     :class:`~pipeline.expert.config.ExpertConfig` unless ``expert_cfg``), so a letter with gain 1 and the
     cruise speed commands exactly the expert's field."""
-    from pipeline.expert.config import ExpertConfig
+    global _EXPERT_DEFAULT
+    if expert_cfg is None:
+        if _EXPERT_DEFAULT is None:   # built once: validating a config dataclass costs ~2 ms
+            from pipeline.expert.config import ExpertConfig
 
-    return _field_params(instance, expert_cfg or ExpertConfig())
+            _EXPERT_DEFAULT = ExpertConfig()
+        expert_cfg = _EXPERT_DEFAULT
+    return _field_params(instance, expert_cfg)
+
+
+_EXPERT_DEFAULT = None
 
 
 @dataclass(eq=False)
@@ -68,6 +76,8 @@ class MotionChoice:
     cost: float
     observed: int                  # letter of the current observation
     table: dict | None = field(default=None, repr=False)     # candidates' columns (``record=True``)
+    delta_min: float = float("nan")   # least Δ over the candidates of this decision
+    delta_max: float = float("nan")   # largest (delta_max − delta_min: how much Δ discriminates here)
 
 
 @njit(cache=True)
@@ -390,7 +400,8 @@ class MotionLevel:
                      "surprise": surpr, "score": sc, "cost": cost[cands], "q_map": b.map_mass,
                      "q_novel": b.novel_mass, "selected": np.arange(len(cands)) == i}
         return MotionChoice(a, self.words[a], U[a].copy(), float(self.speed[a]), float(self.gain[a]),
-                            float(delta[i]), float(surpr[i]), float(sc[i]), float(cost[a]), observed, table)
+                            float(delta[i]), float(surpr[i]), float(sc[i]), float(cost[a]), observed, table,
+                            float(delta.min()), float(delta.max()))
 
     def _log_prior_masked(self, observed: int, route_id: int) -> np.ndarray:
         return np.where(self._no_symbol, -np.inf, self.log_prior(observed, route_id))

@@ -182,8 +182,8 @@ class Planner:
             sel = fly & (qs == qv)[:, None]
             b, _, _ = ms.beliefs(ms.context(int(qv)), mk[sel], cost_g[sel])
             d_g[sel], s_g[sel] = b.delta, b.surprise
-        bq = ms.swarm_belief(uq)
-        pos = np.searchsorted(uq, qs)
+        cost_m = cost_g.sum(axis=1) + cfg.mission.w_launch * qs
+        bq = ms.swarm_belief(qs, cost_m)
         # expand to the whole fleet (every unused UAV gets the unused candidate's scores)
         row = np.zeros(n_fleet, dtype=np.int64)
         row[cand] = r
@@ -191,10 +191,10 @@ class Planner:
             row[unused] = M - 1
             best_i[unused] = 0
         qsz = qs[row]
-        delta = (bq.delta[pos] + d_g.sum(axis=1) / qs)[row]
-        surpr = (bq.surprise[pos] + s_g.sum(axis=1) / qs)[row]
+        delta = (bq.delta + d_g.sum(axis=1) / qs)[row]
+        surpr = (bq.surprise + s_g.sum(axis=1) / qs)[row]
         sc = delta + surpr if cfg.rule == "free_energy" else delta
-        cost = (cost_g.sum(axis=1) + cfg.mission.w_launch * qs)[row]
+        cost = cost_m[row]
         u = select(sc, cost, cfg.mission.delta_tie)
         old_masks = decision.masks.copy()
         mtable = {"candidate": np.arange(n_fleet, dtype=np.int32), "uav_id": np.arange(n_fleet, dtype=np.int32),

@@ -5,8 +5,9 @@ Candidates come from the world model: the most probable route words under the UA
 turned into an order by visiting its letters in sequence, within a letter by nearest neighbour, by
 the direction of flow from the previous to the next letter, or by nearest neighbour backwards from
 the next letter (:func:`pipeline.inference.tours.letter_order`); plus (``generic``) the nearest-neighbour
-order and the angular sweeps clockwise and counter-clockwise. The optional 2-opt polish of the chosen
-order (``polish``) is an ablation.
+order and the angular sweeps clockwise and counter-clockwise. The optional 2-opt polish (``polish``, an
+ablation) proposes the chosen order's 2-opt improvement as one more candidate, flown only if the rule prefers
+it.
 
 Scoring (Eqs. likelihood_model … kl_expanded): J(o, w, a) = d_E(σ(a), w) + κ · max(0, c(a) − ĉ(w)) / ĉ(w)
 over the route words w observed under the mission word (plus ∅ with J = τ), σ(a) the candidate's route
@@ -32,7 +33,7 @@ __all__ = ["RouteResult", "RouteScorer", "route_candidates", "choose_route", "in
 
 @dataclass(frozen=True, eq=False)
 class RouteResult:
-    order: np.ndarray        # flown order (after the optional polish)
+    order: np.ndarray        # flown order (the rule's choice; a polish candidate when ``polished``)
     word: str                # route word of the flown order
     word_id: int             # its world-model id (0 = unseen)
     delta: float             # Δ of the flown order
@@ -151,35 +152,38 @@ def route_candidates(lex: Lexicon, scene: Scene, group: np.ndarray, sup: Support
 
 def choose_route(scorer: RouteScorer, group: np.ndarray, mission_id: int, mask: int, others: list[np.ndarray],
                  centres: np.ndarray, rule: str, uav: int = 0) -> RouteResult:
-    """Route decision of one UAV given its mission word and the other UAVs' routes."""
+    """Route decision of one UAV given its mission word and the other UAVs' routes.
+
+    With ``polish``, the 2-opt polish of the chosen order is one more candidate (source ``polish``), scored with
+    the others (the instance scale of ĉ recomputed over all of them) and the rule applied again: the polished
+    order is flown only if the rule prefers it, so what is flown is always what the rule chose."""
     cfg = scorer.cfg
     sup, c_hat = scorer.support(mission_id, mask)
     cands = route_candidates(scorer.lex, scorer.scene, group, sup, cfg, centres)
-    orders = [c[0] for c in cands]
-    costs = scorer.costs(orders, others)
-    syms = scorer.symbols(orders)
-    b, J, s_inst = scorer.beliefs(sup, c_hat, syms, costs)
-    sc = b.delta + b.surprise if rule == "free_energy" else b.delta
-    i = select(sc, costs, cfg.delta_tie)
+
+    def decide(cands):
+        orders = [c[0] for c in cands]
+        costs = scorer.costs(orders, others)
+        syms = scorer.symbols(orders)
+        b, J, _ = scorer.beliefs(sup, c_hat, syms, costs)
+        sc = b.delta + b.surprise if rule == "free_energy" else b.delta
+        return orders, costs, syms, b, J, sc, select(sc, costs, cfg.delta_tie)
+
+    orders, costs, syms, b, J, sc, i = decide(cands)
+    if cfg.polish and len(orders[i]) > 3:
+        p = two_opt(scorer.C, orders[i])
+        if not any(np.array_equal(p, o) for o in orders):
+            cands = cands + [(p, f"polish:{cands[i][1]}")]
+            orders, costs, syms, b, J, sc, i = decide(cands)
     seq, slen, sense = syms
+    n = len(orders)
     table = {
-        "uav_id": np.full(len(orders), uav, dtype=np.int32), "candidate": np.arange(len(orders), dtype=np.int32),
+        "uav_id": np.full(n, uav, dtype=np.int32), "candidate": np.arange(n, dtype=np.int32),
         "source": [c[1] for c in cands],
-        "word": lambda: [scorer.word(seq[j], slen[j], sense[j]) for j in range(len(orders))], "J": J.min(axis=1),
+        "word": lambda: [scorer.word(seq[j], slen[j], sense[j]) for j in range(n)], "J": J.min(axis=1),
         "delta": b.delta, "surprise": b.surprise, "score": sc, "cost": costs, "q_map": b.map_mass,
-        "q_novel": b.novel_mass, "selected": np.arange(len(orders)) == i}
-    order = orders[i]
-    polished = False
-    d, s, v, c = float(b.delta[i]), float(b.surprise[i]), float(sc[i]), float(costs[i])
+        "q_novel": b.novel_mass, "selected": np.arange(n) == i}
     word = scorer.word(seq[i], slen[i], sense[i])
-    if cfg.polish and len(order) > 3:
-        p = two_opt(scorer.C, order)
-        if not np.array_equal(p, order):
-            order, polished = p, True
-            cp = scorer.costs([p], others)
-            sp = scorer.symbols([p])
-            bp, _, _ = scorer.beliefs(sup, c_hat, sp, cp, scale=s_inst)
-            d, s, c = float(bp.delta[0]), float(bp.surprise[0]), float(cp[0])
-            v = d + s if rule == "free_energy" else d
-            word = scorer.word(sp[0][0], sp[1][0], sp[2][0])
-    return RouteResult(order, word, scorer.lex.wm.symbol_id("route", word), d, s, v, c, sup.parent, table, polished)
+    return RouteResult(orders[i], word, scorer.lex.wm.symbol_id("route", word), float(b.delta[i]),
+                       float(b.surprise[i]), float(sc[i]), float(costs[i]), sup.parent, table,
+                       cands[i][1].startswith("polish"))

@@ -13,7 +13,7 @@ from matplotlib.colors import ListedColormap
 
 from pipeline.reports.common import UAV_COLOURS, new_figure, save_figure
 
-__all__ = ["transitions_figure", "label_errors_figure", "labels_figure", "trajectory_figure", "path_figure",
+__all__ = ["has_truth", "transitions_figure", "label_errors_figure", "labels_figure", "trajectory_figure", "path_figure",
            "layout_figure", "success_figure", "note_figure"]
 
 
@@ -48,42 +48,64 @@ def _flight(table: pl.DataFrame, flight_id: str) -> pl.DataFrame:
     return table.filter(pl.col("flight_id") == flight_id).sort("window")
 
 
+def has_truth(f: pl.DataFrame) -> bool:
+    """Whether a belief table (or one flight of it) has ground-truth letters (synthetic pilots only)."""
+    return "truth" in f.columns and f["truth"].is_not_null().any()
+
+
 def label_errors_figure(table: pl.DataFrame, flight_id: str, path: str | Path, first: int = 40) -> Path:
-    """Fig. 20: the first windows of one flight (before the belief has converged): observed letters, the
-    prior prediction and the corrected belief, errors marked."""
+    """Fig. 20: the first windows of one flight (before the belief has converged), each letter against what it
+    is scored with (DESIGN §5.6). With a ground truth: the observed letter, the prior prediction and the
+    corrected belief (forecast as dots), every one against the truth. Without one (a real log): the prior and the
+    forecast against the observed letter — the corrected belief has seen the window and is not scored."""
     f = _flight(table, flight_id).head(first)
     w = f["window"].to_numpy()
-    obs, prior, corr, fc = (f[c].to_numpy() for c in ("observed", "prior", "corrected", "forecast"))
-    fig = new_figure(8.0, 4.2)
-    axes = fig.subplots(2, 1, sharex=True)
-    for ax, pred, name in ((axes[0], prior, "prior argmax T[ℓ_t-1]"), (axes[1], corr, "corrected belief")):
-        ok = prior >= 0                                   # windows with a prediction (the ones scored)
-        ax.step(w, obs, where="mid", color="k", lw=1.2, label="observed letter")
+    get = {c: f[c].to_numpy() for c in ("observed", "prior", "corrected", "forecast")}
+    ok = get["prior"] >= 0                                  # windows with a prediction (the ones scored)
+    if has_truth(f):
+        ref = f["truth"].fill_null(-1).to_numpy()
+        ok &= ref >= 0
+        ref_name = "truth (noise-free flight)"
+        panels = [("observed", "observed letter (GNG of the noisy window)"), ("prior", "prior argmax T[ℓ_t-1]"),
+                  ("corrected", "corrected belief α_t")]
+    else:
+        ref, ref_name = get["observed"], "observed letter"
+        panels = [("prior", "prior argmax T[ℓ_t-1]"), ("forecast", "forecast argmax α_t-1 T")]
+    fig = new_figure(8.0, 1.6 + 1.5 * len(panels))
+    axes = np.atleast_1d(fig.subplots(len(panels), 1, sharex=True))
+    for ax, (col, name) in zip(axes, panels):
+        pred = get[col]
+        ax.step(w, ref, where="mid", color="k", lw=1.2, label=ref_name)
         ax.plot(w[ok], pred[ok], "o", ms=4, mfc="none", color="tab:blue", label=name)
-        bad = ok & (pred != obs)
+        bad = ok & (pred != ref)
         ax.plot(w[bad], pred[bad], "x", ms=7, color="tab:red", label=f"error ({bad.sum()} of {ok.sum()})")
-        if name.startswith("corrected"):
-            fok = fc >= 0
-            ax.plot(w[fok], fc[fok], ".", ms=3, color="tab:green", label="forecast (α_t-1 T)")
+        if col == "corrected":
+            fok = ok & (get["forecast"] >= 0)
+            ax.plot(w[fok], get["forecast"][fok], ".", ms=3, color="tab:green", label="forecast (α_t-1 T)")
         ax.set_ylabel("letter")
         ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    axes[1].set_xlabel("window")
-    axes[0].set_title(f"Belief correction on {flight_id}: first {len(f)} windows", fontsize=9, parse_math=False)
+    axes[-1].set_xlabel("window")
+    against = "the ground truth" if has_truth(f) else "the observed letter (no ground truth in this log)"
+    axes[0].set_title(f"Belief correction on {flight_id}: first {len(f)} windows, scored against {against}",
+                      fontsize=9, parse_math=False)
     return save_figure(fig, path, crop=True)
 
 
 def labels_figure(table: pl.DataFrame, experiment_id: str, path: str | Path, k: int) -> Path:
-    """Fig. 22: original (observed), corrected, predicted (the filter's forecast) and prior label strips of
-    every flight of one experiment."""
+    """Fig. 22: label strips of every flight of one experiment: the ground truth (where the log has one), the
+    original (observed), corrected, predicted (the filter's forecast) and prior letters."""
     flights = table.filter(pl.col("experiment_id") == experiment_id)["flight_id"].unique(maintain_order=True)
-    fig = new_figure(8.0, 1.1 + 1.6 * len(flights))
+    truth = has_truth(table.filter(pl.col("experiment_id") == experiment_id))
+    names = (["truth"] if truth else []) + ["original", "corrected", "predicted", "prior"]
+    fig = new_figure(8.0, 1.1 + (1.6 + 0.3 * truth) * len(flights))
     axes = np.atleast_1d(fig.subplots(len(flights), 1))
     cmap = ListedColormap(np.vstack([[1, 1, 1, 1], _palette(k)]))
     for ax, fid in zip(axes, flights):
         f = _flight(table, fid)
-        rows = np.vstack([f[c].to_numpy() for c in ("observed", "corrected", "forecast", "prior")]) + 1
+        cols = (["truth"] if truth else []) + ["observed", "corrected", "forecast", "prior"]
+        rows = np.vstack([f[c].fill_null(-1).to_numpy() for c in cols]) + 1
         ax.imshow(rows, aspect="auto", cmap=cmap, vmin=0, vmax=k, interpolation="nearest")
-        ax.set_yticks([0, 1, 2, 3], ["original", "corrected", "predicted", "prior"], fontsize=7)
+        ax.set_yticks(range(len(names)), names, fontsize=7)
         ax.set_title(fid, fontsize=8, parse_math=False)
         ax.tick_params(labelsize=6)
     axes[-1].set_xlabel("window (white: no prediction yet)")
@@ -98,10 +120,17 @@ def _palette(k: int) -> np.ndarray:
 
 def trajectory_figure(path_df: pl.DataFrame, table: pl.DataFrame, flight_id: str, path: str | Path) -> Path:
     """Fig. 21: the observed 3-D trajectory against the one predicted window by window from the forecast
-    letters, the windows the belief corrected circled."""
+    letters; circled: with a ground truth, the windows whose observed letter was wrong and the corrected belief
+    right; without one, the windows where the forecast was right and the prior wrong."""
     f = _flight(table, flight_id)
-    fixed = f.filter((pl.col("prior") >= 0) & (pl.col("prior") != pl.col("observed"))
-                     & (pl.col("corrected") == pl.col("observed")))["window"]
+    scored = f.filter(pl.col("prior") >= 0)
+    if has_truth(f):
+        fixed = scored.filter((pl.col("observed") != pl.col("truth")) & (pl.col("corrected") == pl.col("truth")))
+        what = "observed wrong, corrected right"
+    else:
+        fixed = scored.filter((pl.col("prior") != pl.col("observed")) & (pl.col("forecast") == pl.col("observed")))
+        what = "prior wrong, forecast right"
+    fixed = fixed["window"]
     fig = new_figure(6.5, 5.5)
     ax = fig.add_subplot(111, projection="3d")
     ax.plot(path_df["x"], path_df["y"], path_df["z"], color="k", lw=1.0, label="observed")
@@ -110,7 +139,7 @@ def trajectory_figure(path_df: pl.DataFrame, table: pl.DataFrame, flight_id: str
     ax.plot([], [], color="tab:blue", ls="--", label="predicted (forecast letters)")
     starts = path_df.group_by("window", maintain_order=True).first().filter(pl.col("window").is_in(fixed.to_list()))
     ax.scatter(starts["x"], starts["y"], starts["z"], s=80, facecolors="none", edgecolors="tab:red",
-               label=f"corrected windows ({starts.height})")
+               label=f"{what} ({starts.height})")
     ax.set_xlabel("east [m]", fontsize=7)
     ax.set_ylabel("north [m]", fontsize=7)
     ax.set_zlabel("up [m]", fontsize=7)

@@ -2,7 +2,7 @@
 stages `belief_correction` and `success_rate` (never by hand)."""
 from __future__ import annotations
 
-from pipeline.reports.report import Claim, Figure, Table, fmt
+from pipeline.reports.report import Figure, Table, fmt
 
 __all__ = ["real_section"]
 
@@ -13,8 +13,24 @@ def _pct(x) -> str:
     return "n/a" if x is None else f"{100 * x:.0f} %"
 
 
-def real_section(belief_details: dict, real_details: dict) -> tuple[list[Table], list[Figure], list[Claim]]:
-    """(tables, figures, claims) of the real-flight validation, from reports/eval/{belief,real}.json."""
+def _fig20_caption(b: dict) -> str:
+    if b.get("n_experiments_truth"):
+        return (f"The first windows of a flight with a ground truth, every letter scored against the truth (the "
+                f"letter of the noise-free flight, {b.get('n_windows_truth')} windows in "
+                f"{b.get('n_experiments_truth')} synthetic experiments): observed letter "
+                f"{_pct(b.get('truth_observed_error'))} wrong, prior {_pct(b.get('truth_prior_error'))}, forecast "
+                f"{_pct(b.get('truth_forecast_error'))}, corrected belief {_pct(b.get('truth_corrected_error'))} "
+                f"(offline Viterbi path: {_pct(b.get('truth_decoded_error'))}). Paper: the posterior corrects the "
+                "prior's symbolic predictions.")
+    return (f"The first windows of the longest flight: the prior ({_pct(b.get('prior_error'))} wrong over all "
+            f"experiments) and the forecast ({_pct(b.get('forecast_error'))}) against the observed letter. No log has "
+            "a ground truth, so the corrected belief, which has seen its window, is not scored. Paper: the posterior "
+            "corrects the prior's symbolic predictions.")
+
+
+def real_section(belief_details: dict, real_details: dict) -> tuple[list[Table], list[Figure]]:
+    """(tables, figures) of the real-flight validation, from reports/eval/{belief,real}.json (its claims:
+    :mod:`pipeline.reports.claims`)."""
     belief, real = belief_details.get("headline", {}), real_details.get("headline", {})
     exps = real_details.get("experiments", [])
     synth = sum(1 for e in exps if e.get("synthetic"))
@@ -26,15 +42,28 @@ def real_section(belief_details: dict, real_details: dict) -> tuple[list[Table],
         b = per_belief.get(e["experiment_id"], {})
         rows.append([e["experiment_id"] + (" (synthetic)" if e.get("synthetic") else ""), e["targets"],
                      str(e["n_targets"]), fmt(e.get("scale"), 1), *(_pct(e.get(k)) for k in LEVELS),
-                     _pct(b.get("prior_error")), _pct(b.get("forecast_error")), _pct(b.get("corrected_error")),
                      _pct(e.get("unseen_completion"))])
-    tables = [Table("Real flights: success rates and belief correction per experiment",
+    brows = []
+    for e in belief_details.get("experiments", []):
+        t = e.get("n_truth") or 0
+        brows.append([e["experiment_id"], str(e["n_windows"]), str(t), _pct(e.get("prior_error")),
+                      _pct(e.get("forecast_error")),
+                      *(_pct(e.get(f"truth_{c}_error")) if t else "no truth"
+                        for c in ("observed", "prior", "forecast", "corrected"))])
+    tables = [Table("Real flights: success rates per experiment",
                     ["experiment", "targets", "N", "scale", "division", "route", "motion", "completion",
-                     "letter error prior", "forecast", "corrected", "unseen layout completed"], rows,
-                    note=f"{where}; reports/eval/{{real,belief}}.json (the `dvc metrics` row: "
-                         "reports/metrics/real.json). "
+                     "unseen layout completed"], rows,
+                    note=f"{where}; reports/eval/real.json (the `dvc metrics` row: reports/metrics/real.json); "
+                         "n/a = the log lacks what the level needs."),
+              Table("Belief correction per experiment: letter error rates",
+                    ["experiment", "windows", "with truth", "prior vs observed", "forecast vs observed",
+                     "observed vs truth", "prior vs truth", "forecast vs truth", "corrected vs truth"], brows,
+                    note="The prior and the forecast are made before window t is seen, so they are scored against "
+                         "the observed letter on every log. The corrected belief has seen window t: it is scored only "
+                         "against a ground truth it did not see — the letter of the noise-free flight, which only the "
+                         "synthetic pilot_sim experiments have; on real logs it cannot be scored. "
                          f"Protocol: {belief_details.get('protocol', '—')} (an experiment is never scored with "
-                         "statistics learned on itself); n/a = the log lacks what the level needs.")]
+                         "statistics learned on itself); reports/eval/belief.json.")]
     paths = real_details.get("paths", {})
     if paths:
         tables.append(Table("Local path prediction per flight",
@@ -48,16 +77,17 @@ def real_section(belief_details: dict, real_details: dict) -> tuple[list[Table],
                "letter at t, labelled by the letter's prototype). Paper: the combined velocity-cluster transition "
                "matrix."),
         Figure("figures/fig20_belief_errors.png", "Fig. 20 — label errors before convergence",
-               f"Prior prediction vs corrected belief on the longest flight. Measured over all experiments: prior "
-               f"error {_pct(belief.get('prior_error'))}, corrected {_pct(belief.get('corrected_error'))} (offline "
-               f"Viterbi path of hmmlearn: {_pct(belief.get('viterbi_error'))}). Paper: "
-               "the posterior corrects the prior's symbolic predictions."),
+               _fig20_caption(belief)),
         Figure("figures/fig21_belief_trajectory.png", "Fig. 21 — observed vs predicted trajectory",
-               "The flown 3-D trajectory, the path predicted window by window from the forecast letters, and the "
-               "windows where the belief corrected a wrong prior circled."),
+               "The flown 3-D trajectory and the path predicted window by window from the forecast letters; circled: "
+               + ("the windows whose observed letter was wrong and the corrected belief right (against the ground "
+                  "truth)." if belief.get("n_experiments_truth") else
+                  "the windows where the forecast was right and the prior wrong (no ground truth).")),
         Figure("figures/fig22_belief_labels.png", "Fig. 22 — original, corrected, predicted and prior labels",
-               f"Letter strips of one experiment. Forecast (predicted before the window) error "
-               f"{_pct(belief.get('forecast_error'))} vs prior {_pct(belief.get('prior_error'))}."),
+               "Letter strips of one experiment" + (" with its ground truth on top" if belief.get("n_experiments_truth")
+                                                    else "") +
+               f". Forecast (predicted before the window) error {_pct(belief.get('forecast_error'))} vs prior "
+               f"{_pct(belief.get('prior_error'))}, both against the observed letter."),
         Figure("figures/fig23_unseen_layout.png", "Fig. 23 — an unseen target layout",
                f"The experiment's targets moved (red arrows) in the model frame and the planner's routes on the "
                f"moved layout; completed in {_pct(real.get('unseen_completion'))} of the experiments."),
@@ -69,28 +99,4 @@ def real_section(belief_details: dict, real_details: dict) -> tuple[list[Table],
                "Per experiment at the four levels: " + ", ".join(f"{k} {_pct(real.get(f'{k}_success'))}"
                                                                  for k in LEVELS) + " (means over applicable)."),
     ]
-    claims = []
-    share = belief.get("improved_share")
-    claims.append(Claim("Belief correction lowers the letter error in every experiment",
-                        "the learned world model corrects symbolic predictions under noisy observations",
-                        f"corrected < prior in {_pct(share)} of {belief.get('n_experiments', 0)} experiments "
-                        f"(prior {_pct(belief.get('prior_error'))}, corrected {_pct(belief.get('corrected_error'))})",
-                        None if share is None else share >= 1.0))
-    pe, fe = belief.get("prior_error"), belief.get("forecast_error")
-    claims.append(Claim("The filter's one-step forecast beats the prior prediction argmax T[ℓ_t] (no peeking)",
-                        "prediction improves once the belief is corrected",
-                        f"forecast error {_pct(fe)} vs prior {_pct(pe)}",
-                        None if pe is None or fe is None else fe < pe))
-    r, rc = real.get("path_rmse_m"), real.get("path_rmse_cv_m")
-    claims.append(Claim("Paths predicted from motion primitives are closer to the flown path than constant velocity",
-                        "the predicted local paths follow the human-flown paths",
-                        f"RMSE {fmt(r, 2)} m vs constant velocity {fmt(rc, 2)} m",
-                        None if r is None or rc is None else r < rc))
-    c = real.get("completion_success")
-    claims.append(Claim("Every real experiment's mission is completed (all targets once, all home, no violation)",
-                        "high success at the completion level", f"completion {_pct(c)}",
-                        None if c is None else c >= 1.0))
-    u = real.get("unseen_completion")
-    claims.append(Claim("Missions on unseen target layouts are completed", "the planner adapts to unseen layouts",
-                        f"completion on moved layouts {_pct(u)}", None if u is None else u >= 1.0))
-    return tables, figures, claims
+    return tables, figures

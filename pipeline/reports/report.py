@@ -28,7 +28,6 @@ __all__ = [
     "Table",
     "fmt",
     "run_info",
-    "claims",
     "by_n_rows",
     "planner_rows",
     "write_report",
@@ -73,6 +72,7 @@ class Claim:
     paper: str  # what the paper says (written by code: Markdown)
     measured: str  # what was measured (plain text: escaped for Markdown)
     held: bool | None  # None: not measurable here
+    beyond: bool = False  # a claim beyond the paper's
 
 
 def _sha(path: Path) -> str:
@@ -145,98 +145,6 @@ def planner_rows(rows: dict[str, dict]) -> tuple[list[str], list[list[str]]]:
     return ["planner", *keys], [[label, *(fmt(r.get(k)) for k in keys)] for label, r in rows.items()]
 
 
-def claims(head: dict, summary: dict, latency: dict) -> list[Claim]:
-    """The paper's claims (and two beyond it), each checked against the measured numbers."""
-
-    def mean_over_n(metric, p):
-        v = [r[p] for r in summary[metric]["by_n"] if r.get(p) is not None]
-        return sum(v) / len(v) if v else float("nan")
-
-    out = []
-    c = head.get("cost_vs_ga_rf")
-    out.append(
-        Claim(
-            "Plans cost within 5 % of the GA–RF expert's (mean ratio ≤ 1.05) without re-running an optimiser",
-            "the active-inference planner reproduces the expert's allocations and routes online",
-            f"mean plan cost / expert's = {fmt(c)}",
-            None if c is None else c <= 1.05,
-        )
-    )
-    for metric, what in (("makespan", "completion time (closed loop)"), ("distance", "total distance")):
-        a, b = mean_over_n(metric, "proposed"), mean_over_n(metric, "qlearning")
-        out.append(
-            Claim(
-                f"Lower {what} than Q-learning (mean over N buckets)",
-                "the proposed planner outperforms modified Q-learning in completion time and distance",
-                f"proposed {fmt(a, 1)} vs Q-learning {fmt(b, 1)}",
-                None if not (math.isfinite(a) and math.isfinite(b)) else a < b,
-            )
-        )
-    ari, tau = head.get("division_ari"), head.get("order_tau_undirected")
-    out.append(
-        Claim(
-            "Division and visiting order follow the expert (ARI ≥ 0.5 and undirected Kendall τ ≥ 0.5)",
-            "mission division and route ordering agree with the expert's demonstrations",
-            f"division ARI {fmt(ari)}, order τ {fmt(tau)} (directed {fmt(head.get('order_tau'))})",
-            None if ari is None or tau is None else (ari >= 0.5 and tau >= 0.5),
-        )
-    )
-    vf = head.get("violation_free_share")
-    out.append(
-        Claim(
-            "No separation violation in any closed-loop mission",
-            "motion-level active inference keeps the UAVs apart and clear of obstacles",
-            f"violation-free missions {fmt(vf)}, minimum separation {fmt(head.get('min_separation_m'), 1)} m, "
-            f"minimum obstacle clearance {fmt(head.get('min_obstacle_clearance_m'), 1)} m",
-            None if vf is None else vf >= 1.0,
-        )
-    )
-    e, p = head.get("rmse_ekf_m"), head.get("rmse_pf_m")
-    out.append(
-        Claim(
-            "The particle filter estimates position better than the EKF (default Gaussian sensor noise)",
-            "the PF corrects the motion better than the EKF",
-            f"RMSE EKF {fmt(e, 2)} m, PF {fmt(p, 2)} m, raw {fmt(head.get('rmse_raw_m'), 2)} m "
-            "(under Student-t noise the PF wins: tests/control/test_filters.py)",
-            None if e is None or p is None else p < e,
-        )
-    )
-    a, b = latency.get("proposed_new_target_ms"), latency.get("ga_rf_new_target_ms")
-    out.append(
-        Claim(
-            "A new target is handled faster than re-running the GA–RF expert",
-            "new targets are inserted online without re-running the optimiser",
-            "median latencies: reports/timings/latency.md (measured on this machine)",
-            None if a is None or b is None else a < b,
-        )
-    )
-    q = [r.get("proposed") for r in summary["swarm_size"]["by_n"]]
-    q = [x for x in q if x is not None]
-    out.append(
-        Claim(
-            "The inferred swarm size grows with N",
-            "swarm size adapts to the number of targets",
-            "mean UAVs by N bucket: " + ", ".join(fmt(x, 2) for x in q),
-            None if len(q) < 2 else all(b >= a - 1e-9 for a, b in zip(q, q[1:])),
-        )
-    )
-    for b, name in (
-        ("insertion", "cheapest insertion + 2-opt (beyond the paper)"),
-        ("pyvrp", "PyVRP (beyond the paper)"),
-        ("ortools", "OR-Tools (beyond the paper)"),
-    ):
-        r = head.get(f"cost_vs_{b}")
-        out.append(
-            Claim(
-                f"Cheaper plans than {name} (mean ratio < 1)",
-                "—",
-                f"mean plan cost ratio {fmt(r)}",
-                None if r is None else r < 1.0,
-            )
-        )
-    return out
-
-
 def _table(header: list[str], rows: list[list[str]]) -> str:
     """A Markdown table: ``header`` is written by code; every cell goes through :func:`md_escape` (one cell on
     one line whatever it contains; a :class:`Markdown` cell is kept as is)."""
@@ -266,12 +174,19 @@ def write_report(path: str | Path, info: dict, tables: list[Table], figures: lis
     md += [
         f"## Claims ({len(held)} held, {len(failed)} did not, {len(checks) - len(held) - len(failed)} not measurable)",
         "",
-        _table(
-            ["claim", "paper", "measured", "held"],
-            [[Markdown(c.text), Markdown(c.paper), c.measured,
-              Markdown({True: "yes", False: "**no**", None: "n/a"}[c.held])] for c in checks],
-        ),
+        "Each verdict is computed from this run's outputs (where the paper compares, both 95 % intervals must be "
+        "apart); \"not measurable\" = the run lacks the data.",
         "",
+    ]
+    for title, group in (("The paper's claims", [c for c in checks if not c.beyond]),
+                         ("Beyond the paper", [c for c in checks if c.beyond])):
+        if group:
+            md += [f"### {title}", "", _table(
+                ["claim (as tested)", "paper", "measured", "verdict"],
+                [[Markdown(c.text), Markdown(c.paper), c.measured,
+                  Markdown({True: "held", False: "**did not hold**", None: "not measurable"}[c.held])]
+                 for c in group]), ""]
+    md += [
         "## Claims that did not hold",
         "",
     ]
@@ -282,8 +197,9 @@ def write_report(path: str | Path, info: dict, tables: list[Table], figures: lis
     return write_text("\n".join(md), path)
 
 
-def write_latency_page(path: str | Path, info: dict, latency: dict) -> Path:
-    """The run-specific part of the report (untracked): the commit and the decision latencies measured here."""
+def write_latency_page(path: str | Path, info: dict, latency: dict, variants: dict | None = None) -> Path:
+    """The run-specific part of the report (untracked): the commit and the decision latencies measured here
+    (``variants``: the plan latency of every ablation variant, reports/timings/ablations.json)."""
     rows = [[k.removesuffix("_ms"), fmt(v, 2)] for k, v in latency.items() if k.endswith("_ms")]
     md = ["# Measured decision latencies (this machine, the last `dvc repro`)", "",
           f"- commit `{info['commit']}`", "- medians in ms, from reports/timings/latency.json (evaluate_sim); "
@@ -296,6 +212,11 @@ def write_latency_page(path: str | Path, info: dict, latency: dict) -> Path:
         md += [f"## {by_n['label']} by N", "",
                _table(["N"] + [md_escape(p) for p in planners],
                       [[str(r["N"])] + [fmt(r.get(p), 2) for p in planners] for r in by_n["by_n"]]),
+               ""]
+    if variants:
+        md += ["## Plan latency per ablation variant (stage `ablations`)", "",
+               _table(["variant", "median ms", "p95 ms"],
+                      [[k, fmt(v.get("median_ms"), 2), fmt(v.get("p95_ms"), 2)] for k, v in variants.items()]),
                ""]
     return write_text("\n".join(md), path)
 
@@ -316,7 +237,8 @@ def write_page(path: str | Path, tables: list[Table], figures: list[Figure], che
     )
     cl = table(
         ["claim", "paper", "measured", "held"],
-        [[c.text, c.paper, c.measured, {True: "yes", False: "NO", None: "n/a"}[c.held]] for c in checks],
+        [[c.text, c.paper, c.measured, {True: "held", False: "DID NOT HOLD", None: "not measurable"}[c.held]]
+         for c in checks],
     )
     sections = "\n".join(
         f"<h2>{html.escape(t.title)}</h2>"

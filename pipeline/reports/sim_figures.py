@@ -13,6 +13,7 @@ from pipeline.reports.common import (PLANNER_COLOURS, PLANNER_LABELS, UAV_COLOUR
                                      save_figure)
 
 __all__ = [
+    "fig4_tables",
     "solution_figure",
     "abnormality_figure",
     "new_target_figure",
@@ -42,8 +43,10 @@ def solution_figure(inst, plans: pl.DataFrame, traj: pl.DataFrame, costs: dict, 
     return save_figure(fig, path)
 
 
-def _bars(ax, t: pl.DataFrame, title: str, label_col: str = "word", top: int = 12) -> None:
-    """The ``top`` candidates of lowest score, the selected one always among them (red)."""
+def _bars(ax, t: pl.DataFrame, title: str, label_col: str = "word", top: int = 12, score_label: str | None = None
+          ) -> None:
+    """The ``top`` candidates of lowest score, the selected one always among them (red); the score drawn as a tick
+    when the rule's score is not Δ itself (``score_label``)."""
     t = t.sort("score")
     shown = t.head(top)
     if not shown["selected"].any() and t["selected"].any():
@@ -52,7 +55,8 @@ def _bars(ax, t: pl.DataFrame, title: str, label_col: str = "word", top: int = 1
     y = np.arange(t.height)
     colours = ["tab:red" if s else "tab:gray" for s in t["selected"].to_list()]
     ax.barh(y, t["delta"].to_numpy(), color=colours, alpha=0.85, label="Δ = KL(q ‖ p_ref)")
-    ax.plot(t["score"].to_numpy(), y, "k|", ms=8, label="score Δ + surprise")
+    if score_label:
+        ax.plot(t["score"].to_numpy(), y, "k|", ms=8, label=score_label)
     labels = [str(w)[:28] for w in t[label_col].to_list()]
     ax.set_yticks(y, labels, fontsize=5)
     ax.invert_yaxis()
@@ -61,21 +65,34 @@ def _bars(ax, t: pl.DataFrame, title: str, label_col: str = "word", top: int = 1
     ax.set_xlabel("nats", fontsize=7)
 
 
-def abnormality_figure(decision, path: str | Path, motion: pl.DataFrame | None = None, motion_title: str = "") -> Path:
-    """Fig. 4: Δ of every candidate at each level (the selected one in red, the score as a tick); the motion
-    panel shows ``motion`` (a mid-flight decision's candidates) when given, else the take-off decision."""
-    fig = new_figure(12.0, 4.2)
+def fig4_tables(decision, motion: pl.DataFrame | None = None) -> dict[str, pl.DataFrame]:
+    """The three candidate tables Fig. 4 draws: the mission decision, the route decision of the first UAV and a
+    motion decision (``motion``: a mid-flight one, else the first UAV's take-off)."""
     rec = decision.records
-    m = rec["mission"].candidates
-    axes = [fig.add_subplot(1, 3, i + 1) for i in range(3)]
-    _bars(axes[0], m, f"mission level: {m.height} allocations (best by score)", "source")
     r = rec["route"].candidates
     u0 = int(r.filter(pl.col("selected"))["uav_id"][0])
-    _bars(axes[1], r.filter(pl.col("uav_id") == u0), f"route level, UAV {u0}")
     mo = motion if motion is not None else rec["motion"].candidates
     if mo.height:
-        _bars(axes[2], mo.filter(pl.col("uav_id") == int(mo["uav_id"][0])),
-              motion_title or "motion level, first decision (letters)")
+        mo = mo.filter(pl.col("uav_id") == int(mo["uav_id"][0]))
+    return {"mission": rec["mission"].candidates, "route": r.filter(pl.col("uav_id") == u0), "motion": mo}
+
+
+def abnormality_figure(decision, path: str | Path, motion: pl.DataFrame | None = None, motion_title: str = "",
+                       rule: str = "delta") -> Path:
+    """Fig. 4: Δ of every candidate at each level (the selected one in red; under the free-energy rule its score as
+    a tick); the motion panel shows ``motion`` (a mid-flight decision's candidates) when given, else the take-off
+    decision."""
+    fig = new_figure(12.0, 4.2)
+    t = fig4_tables(decision, motion)
+    axes = [fig.add_subplot(1, 3, i + 1) for i in range(3)]
+    score = None if rule == "delta" else "score Δ + surprise"
+    order = "least Δ" if rule == "delta" else "best by score"
+    _bars(axes[0], t["mission"], f"mission level: {t['mission'].height} allocations ({order})", "source",
+          score_label=score)
+    u0 = int(t["route"]["uav_id"][0])
+    _bars(axes[1], t["route"], f"route level, UAV {u0}", score_label=score)
+    if t["motion"].height:
+        _bars(axes[2], t["motion"], motion_title or "motion level, first decision (letters)", score_label=score)
     axes[0].legend(fontsize=6, loc="lower right")
     fig.suptitle("Abnormality of the candidates (red: selected)", fontsize=9)
     return save_figure(fig, path)
@@ -107,7 +124,11 @@ def new_target_figure(before, after, path: str | Path) -> Path:
     )
     ax3.set_xlabel("add the new target to UAV", fontsize=7)
     ax3.set_ylabel("mission Δ after", fontsize=7)
-    ax3.set_title(f"Δ rises: route Δ {before.delta['route']:.2f} → {after.delta['route']:.2f}", fontsize=8)
+    m0, m1 = before.delta["mission"], after.delta["mission"]
+    r0, r1 = before.delta["route"], after.delta["route"]
+    verb = lambda a, b: "rises" if b > a else ("falls" if b < a else "unchanged")  # noqa: E731
+    ax3.set_title(f"mission Δ {m0:.2f} → {m1:.2f} ({verb(m0, m1)}); route Δ {r0:.2f} → {r1:.2f} ({verb(r0, r1)})",
+                  fontsize=8)
     ax3.legend(fontsize=6)
     ax3.tick_params(labelsize=6)
     return save_figure(fig, path)

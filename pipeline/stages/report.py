@@ -19,6 +19,7 @@ from types import SimpleNamespace
 import numpy as np
 import polars as pl
 
+from pipeline.control.simulator import DELTA_TOL
 from pipeline.evaluation.simulated import mission_seed, new_target_for
 from pipeline.evaluation.summary import metric_files
 from pipeline.inference import Planner
@@ -27,11 +28,12 @@ from pipeline.reports.common import PLANNER_LABELS
 from pipeline.reports.figures import WORLDMODEL_FIGURES
 from pipeline.reports.planner import decision_figure
 from pipeline.reports.real_report import real_section
+from pipeline.reports.ablation_report import ablation_section, level_sentence
+from pipeline.reports.claims import ClaimInputs, claims
 from pipeline.reports.report import (
     Figure,
     Table,
     by_n_rows,
-    claims,
     fmt,
     planner_rows,
     run_info,
@@ -41,6 +43,7 @@ from pipeline.reports.report import (
 )
 from pipeline.reports.sim_figures import (
     abnormality_figure,
+    fig4_tables,
     by_n_figure,
     closest_approach,
     filters_figure,
@@ -104,6 +107,10 @@ def main() -> None:
     logs = read_table(io.dep("sim_logs.parquet"), "sim_log")
     head = json.loads(io.dep("eval/headline.json").read_text())
     summary = json.loads(io.dep("eval/summary.json").read_text())
+    compare = json.loads(io.dep("eval/compare.json").read_text())
+    ablations = json.loads(io.dep("eval/ablations.json").read_text())
+    ab_latency = TIMINGS / "ablations.json"   # measured by the ablations stage here (untracked; absent = not measured)
+    ab_latency = json.loads(ab_latency.read_text()) if ab_latency.exists() else {}
     lat_file = TIMINGS / "latency.json"  # measured by evaluate_sim on this machine (untracked; absent = not measured)
     latency = json.loads(lat_file.read_text()) if lat_file.exists() else {}
     demo = {n: read_table(io.dep(f"demos/{n}"), n) for n in ("plans", "costs")}   # small; trajectories: scanned
@@ -146,14 +153,17 @@ def main() -> None:
         d = planner.plan(m)
         flown = _log(logs, m.mission_id, f"proposed/{ev.filters[0]}")
         motion, mtitle = _closest_approach_decision(planner, d, m, flown)
-        abnormality_figure(d, FIG / "fig04_abnormality.png", motion, mtitle)
+        abnormality_figure(d, FIG / "fig04_abnormality.png", motion, mtitle, p.planner.rule)
+        facts = "; ".join(level_sentence(lvl, t, DELTA_TOL) for lvl, t in fig4_tables(d, motion).items())
         figs.append(
             Figure(
                 "figures/fig04_abnormality.png",
                 "Fig. 4 — abnormality per candidate",
-                f"Mission {m.mission_id}: Δ of every candidate at the mission, route and motion level; the "
-                f"selected one in red. Chosen: {d.n_used} UAVs, Δ mission {d.delta['mission']:.2f}, "
-                f"route {d.delta['route']:.2f}. Paper: the least abnormal candidate is executed.",
+                f"Mission {m.mission_id}: Δ of every candidate at the mission, route and motion level (the motion "
+                f"panel: {mtitle or 'the first take-off decision'}); the selected one in red. Applied: "
+                f"{p.planner.rule_text()}. In this decision: {facts}. Chosen: {d.n_used} UAVs, Δ mission "
+                f"{d.delta['mission']:.2f}, route {d.delta['route']:.2f}. Paper: the least abnormal candidate is "
+                "executed.",
             )
         )
         row = flights.filter(
@@ -173,7 +183,8 @@ def main() -> None:
                 "figures/fig05_06_execution.png",
                 "Figs. 5–6 — mission/route output and motion-level execution",
                 f"Left: allocation and orders; right: the closed-loop flight, coloured by the repulsion gain of "
-                f"the executed letter. Measured: makespan {row['makespan']:.0f} s, minimum separation "
+                f"the executed letter; the proposed planner under {p.planner.rule_text()}. Measured: makespan "
+                f"{row['makespan']:.0f} s, minimum separation "
                 f"{row['min_sep']:.1f} m, clearance {row['min_obs_clear']:.1f} m. Paper: smooth, collision-free "
                 "execution of the inferred plan.",
             )
@@ -181,13 +192,20 @@ def main() -> None:
         xyz = new_target_for(m, np.random.default_rng(mission_seed(ev.seed, m.mission_id)))
         after = planner.on_new_target(d, m, xyz)
         new_target_figure(d, after, FIG / "fig07_08_new_target.png")
+        nt = compare.get("new_target", {})
+        rise, settle = nt.get("decision_rise", {}), nt.get("flight_settled", {})
         figs.append(
             Figure(
                 "figures/fig07_08_new_target.png",
                 "Figs. 7–8 — a new target",
-                "Δ before/after and the plan before/after: the target joins one UAV's route, nothing else moves "
-                "(decision latencies: reports/timings/latency.md). Paper: insertion without re-running the "
-                "optimiser, abnormality rises then settles.",
+                f"The plan before/after and the mission Δ of adding the target to each UAV: the target joins one "
+                f"UAV's route, nothing else moves. Here: mission Δ {d.delta['mission']:.2f} → "
+                f"{after.delta['mission']:.2f}, route Δ {d.delta['route']:.2f} → {after.delta['route']:.2f}. Over "
+                f"the {rise.get('n', 0)} test missions with a new target, the plan's Δ_total changes by "
+                f"{fmt(rise.get('mean'), 2)} [{fmt(rise.get('ci_lo'), 2)}, {fmt(rise.get('ci_hi'), 2)}]; in flight, "
+                f"the motion Δ 30–90 s after the event differs from before it by {fmt(settle.get('mean'), 2)} "
+                f"[{fmt(settle.get('ci_lo'), 2)}, {fmt(settle.get('ci_hi'), 2)}] ({settle.get('n', 0)} flights). "
+                "Paper: insertion without re-running the optimiser, abnormality rises then settles.",
             )
         )
         # per obstacle kind, the logged mission whose first-filter flight came closest to such an obstacle
@@ -243,7 +261,9 @@ def main() -> None:
             Figure(
                 "figures/fig12_proposed_vs_qlearning.png",
                 "Fig. 12 — proposed vs Q-learning trajectories",
-                "The same missions flown by both planners. Paper: Q-learning's paths are longer and oscillatory.",
+                f"The same missions flown by both planners (the proposed under {p.planner.rule_text()}); the "
+                "smoothness of every flight is compared in the claims (heading rate, jerk). Paper: Q-learning's "
+                "paths are longer and oscillatory.",
             )
         )
     for name, keys, title, cap in (
@@ -268,8 +288,7 @@ def main() -> None:
         ),
     ):
         by_n_figure({k: (summary[k]["label"], summary[k]["by_n"]) for k in keys}, ev.planners, FIG / name, title)
-        figs.append(Figure(f"figures/{name}", title, cap))
-    checks = claims(head, summary, latency)
+        figs.append(Figure(f"figures/{name}", title, f"{cap} The proposed planner: {p.planner.rule_text()}."))
     metrics = [
         "completion_time",
         "distance",
@@ -292,20 +311,28 @@ def main() -> None:
                    "loop over the flown subset (makespan, minimum separation, share of flights without a "
                    "separation violation, minimum obstacle clearance, position RMSE of the estimate)."),
         Table("The proposed planner against each baseline", ["metric", "value"],
-              [[k, fmt(v)] for k, v in head.items()], note="reports/eval/headline.json"),
+              [[k, fmt(v)] for k, v in head.items()],
+              note="reports/eval/headline.json. The planners fly different swarm sizes (the `uavs` column above: "
+                   "each chooses its own; insertion, PyVRP and OR-Tools get the demonstrations' most frequent size per "
+                   "N bucket), so part of a completion-time gap is fleet size: the claims compare with Q-learning also "
+                   "at equal swarm size (stage `ablations`)."),
         Table("By number of targets", header, by_n_rows(summary, metrics, ev.planners),
               note="Means per N bucket (min sep: mean of each flight's minimum); 95 % intervals in "
                    "reports/eval/summary.json and the figures."),
     ]
-    real_tables, real_figs, real_claims = real_section(*(json.loads(io.dep(f).read_text())
-                                                         for f in ("eval/belief.json", "eval/real.json")))
+    ab_tables, ab_figs = ablation_section(ablations)
+    tables[1:1] = ab_tables
+    figs += ab_figs
+    belief, real = (json.loads(io.dep(f).read_text()) for f in ("eval/belief.json", "eval/real.json"))
+    real_tables, real_figs = real_section(belief, real)
     tables += real_tables
     figs += real_figs
-    checks += real_claims
+    checks = claims(ClaimInputs(compare=compare, summary=summary, headline=head, ablations=ablations, belief=belief,
+                                real=real, latency=latency, filters=tuple(ev.filters)))
     info = run_info(Path.cwd(), [d for d in io.deps if not d.startswith("pipeline/")])
     write_report(io.out("REPORT.md"), info, tables, figs, checks)
     write_page(io.out("index.html"), tables, figs, checks)
-    write_latency_page(TIMINGS / "latency.md", info, latency)
+    write_latency_page(TIMINGS / "latency.md", info, latency, ab_latency)
     logging.info(
         "report: %d figures, %d claims (%d did not hold)",
         len(figs),

@@ -159,7 +159,7 @@ def _metrics(head: dict, belief: dict) -> dict:
     reports/eval/real.json; the sim rows' keys are different, so every key here widens the table)."""
     return {"division": head["division_success"], "route": head["route_success"], "motion": head["motion_success"],
             "completion": head["completion_success"], "unseen": head["unseen_completion"],
-            "err_prior": belief.get("prior_error"), "err_corr": belief.get("corrected_error"),
+            "err_prior": belief.get("prior_error"), "err_corr_truth": belief.get("truth_corrected_error"),
             "path_rmse_m": head["path_rmse_m"], "path_cv_m": head["path_rmse_cv_m"]}
 
 

@@ -413,6 +413,55 @@ class WorldModel:
         keep = {k: v for k, v in meta.items() if k not in ("levels", "pairs", "sizes")}
         return cls(config, dicts, pairs, costs, keep)
 
+    def flattened(self, scope: str = "dictionary") -> "WorldModel":
+        """The no-learning floors of the attribution: the same dictionaries and cost statistics with every
+        frequency dropped, and every level's ids renumbered in word order (∅ stays 0) so that not even the order
+        of the ids (by decreasing count in a fitted model) tells which symbols the expert used most.
+
+        ``scope="dictionary"`` (no learning): every reference distribution uniform over its level's dictionary,
+        and every transition row uniform over the words of the child level that can occur under that parent at
+        all: any swarm size under any N bucket, any mission word under any context, any phrase of Q words under a
+        context of Q UAVs; under a mission word, the route words of exactly its letters (a route word's letters
+        are its mission word's, so no other can occur — these are the children observed under it); the
+        motion-level rows (route→motion, letter→letter, which do not enter a plan's cost) likewise uniform over
+        the observed children. ``scope="vocabulary"``: every row uniform over the children observed under its
+        parent — which words occur where is kept, how often is not."""
+        if scope not in ("dictionary", "vocabulary"):
+            raise ValueError(f"flattened: scope {scope!r}, expected 'dictionary' or 'vocabulary'")
+        remap, dicts = {}, {}
+        for lvl, d in self._dicts.items():
+            body = d.filter(pl.col("id") != NOVELTY_ID).sort("word")
+            new = np.zeros(d.height, dtype=np.int64)
+            new[body["id"].to_numpy()] = np.arange(1, body.height + 1)
+            remap[lvl] = new
+            dicts[lvl] = pl.concat([d.filter(pl.col("id") == NOVELTY_ID),
+                                    body.with_columns(id=pl.int_range(1, body.height + 1, dtype=pl.Int32),
+                                                      count=(pl.col("count") > 0).cast(pl.Int64))])
+        pairs = {}
+        for (s, dst), c in self._pairs.items():
+            if scope == "dictionary" and (s, dst) in (("nbucket", "q_used"), ("context", "mission"),
+                                                      ("context", "phrase")):
+                words = dicts[dst]["word"].to_list()
+                seen = dicts[dst]["count"].to_numpy() > 0
+                rows_, cols_ = [], []
+                for i, src_word in enumerate(dicts[s]["word"].to_list()):
+                    ok = seen.copy()
+                    if dst == "phrase" and i != NOVELTY_ID:
+                        q = int(src_word.rsplit("Q", 1)[1])
+                        ok &= np.array([w.count("|") + 1 == q for w in words])
+                    cols = np.flatnonzero(ok)
+                    rows_.append(np.full(len(cols), i))
+                    cols_.append(cols)
+                r, col = np.concatenate(rows_), np.concatenate(cols_)
+                pairs[(s, dst)] = _csr(np.ones(len(r), dtype=np.int64), r, col, c.shape)
+            else:
+                r, col, _ = _triplets(c)
+                pairs[(s, dst)] = _csr(np.ones(len(r), dtype=np.int64), remap[s][r], remap[dst][col], c.shape)
+        costs = pl.concat([g.with_columns(id=pl.Series(remap[lvl][g["id"].to_numpy()], dtype=pl.Int32))
+                           for (lvl,), g in self._costs.group_by("level", maintain_order=True)]).sort("level", "id",
+                                                                                                      "stat")
+        return WorldModel(self.config, dicts, pairs, costs, dict(self.meta, flat=scope))
+
     def equals(self, other: "WorldModel") -> bool:
         """Same config, dictionaries, counts, costs and meta."""
         return (self.config == other.config and self.meta == other.meta

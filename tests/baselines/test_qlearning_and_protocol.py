@@ -76,6 +76,20 @@ def test_q_learning_plans_visit_every_target_once(qmodel, small_world, small_wm)
         assert len(d.routes) == m.n_uavs
 
 
+def test_q_learning_forced_to_a_fleet_size_flies_exactly_that_many(qmodel, small_world):
+    """The comparison at equal swarm size: with ``n_uavs`` exactly that many UAVs fly, every target once."""
+    p = QLearningPlanner(qmodel[0], None, ECFG)
+    flown = []
+    for m in small_world[1][:12]:
+        free = [r for r in p.solve(m, None) if r]
+        flown.append(len(free))
+        for q in (1, 2, 3, m.n_uavs):
+            routes = [r for r in p.solve(m, None, n_uavs=q) if r]
+            assert len(routes) == min(q, m.n_uavs, m.n_targets), (m.mission_id, q)
+            assert sorted(t for r in routes for t in r) == list(range(1, m.n_targets + 1))
+    assert len(set(flown)) >= 1
+
+
 def test_swarm_size_mode_is_the_demonstrations_most_frequent(small_wm, small_world):
     mode = swarm_size_mode(small_wm)
     plans = small_world[2]["plans"]

@@ -114,7 +114,7 @@ def test_rerunning_the_timed_stages_leaves_dvc_lock_unchanged(reproduced):
     outputs, so dvc.lock (hence `git status` after `make repro` on a fresh clone) does not change."""
     repo, _, _ = reproduced
     lock = (repo / "dvc.lock").read_bytes()
-    dvc(repo, "repro", "--force", "--single-item", "expert", "evaluate_sim", "report")
+    dvc(repo, "repro", "--force", "--single-item", "expert", "evaluate_sim", "ablations", "report")
     assert (repo / "dvc.lock").read_bytes() == lock
     status = dvc(repo, "status")
     assert "changed" not in status.stdout, status.stdout
@@ -267,10 +267,14 @@ def test_dropping_a_flight_log_reruns_only_the_flight_side(dropped_in):
     assert not mine["synthetic"] and mine["pilot_allocation"] is False
     assert mine["division"] is None and mine["route"] is None                  # no pilots' allocation: n/a
     assert mine["motion"] is not None and 0.0 <= mine["motion"] <= 1.0
-    belief = json.loads((repo / "reports/eval/belief.json").read_text())["headline"]
-    assert belief["n_experiments"] == n_exp and belief["corrected_error"] < belief["prior_error"]
+    belief = json.loads((repo / "reports/eval/belief.json").read_text())
+    head = belief["headline"]
+    assert head["n_experiments"] == n_exp and head["n_experiments_truth"] == 3      # only the synthetic pilots
+    per = {e["experiment_id"]: e for e in belief["experiments"]}
+    assert per["my_flight"]["n_truth"] == 0 and per["my_flight"]["truth_corrected_error"] is None   # not scorable
+    assert all(per[f"pilot_sim/exp0{k}"]["n_truth"] == per[f"pilot_sim/exp0{k}"]["n_windows"] for k in (1, 2, 3))
     row = json.loads((repo / "reports/metrics/real.json").read_text())
-    assert len(row) <= 9 and row["err_corr"] == belief["corrected_error"]
+    assert len(row) <= 9 and row["err_corr_truth"] == head["truth_corrected_error"]
     assert "my_flight" in (repo / "reports/REPORT.md").read_text()
     assert "Running stage" not in dvc(repo, "repro").stdout
 
@@ -287,6 +291,7 @@ def test_a_real_dji_log_nobody_here_wrote_through_both_stages(dropped_in, shared
         assert air[key] is not None and math.isfinite(air[key]), key
     belief = json.loads((repo / "reports/eval/belief.json").read_text())
     row = next(e for e in belief["experiments"] if e["experiment_id"].startswith("air2s"))
-    assert row["n_windows"] > 100 and all(math.isfinite(row[k]) for k in ("prior_error", "corrected_error"))
+    assert row["n_windows"] > 100 and all(math.isfinite(row[k]) for k in ("prior_error", "forecast_error"))
+    assert row["n_truth"] == 0 and row["truth_corrected_error"] is None      # a real log has no ground truth
     paths = real_json["paths"]
     assert any(k.startswith("air2s") and math.isfinite(v["rmse"]) for k, v in paths.items())

@@ -16,7 +16,9 @@ from pipeline.symbols.gng import GNGConfig, add_letters, fit_letters, save_gng
 from tests.flightlogs.tables import write_parts
 
 PARAMS = {"belief_correction": {"alpha": 0.5, "protocol": "loeo", "online_update": False, "cov_shrink": 5.0,
-                                "cov_reg": 0.001}}
+                                "cov_reg": 0.001},
+          "features": {"window_s": 2.0, "real_window_s": 2.0, "d_clip_obs": None, "d_clip_uav": None, "v_eps": 0.5,
+                       "real_v_eps": 0.1, "planner": "expert", "split": "train", "chunk_rows": 1000000}}
 FIGS = ("fig19_velocity_transitions", "fig20_belief_errors", "fig21_belief_trajectory", "fig22_belief_labels")
 
 
@@ -91,5 +93,48 @@ def test_two_experiments_are_scored_each_with_the_others_statistics(workdir):
     assert per["a"]["n_train_windows"] == per["b"]["n_train_windows"] == 30     # the other experiment only
     # the slow/fast alternation (2 + 2 windows) is learnable: the prior is right half the time, corrected always
     for e in per.values():
-        assert e["n_windows"] == 29 and e["corrected_error"] == 0.0 and e["prior_error"] < 0.6
-    assert set(details["headline"]) >= {"prior_error", "forecast_error", "corrected_error", "improved_share"}
+        assert e["n_windows"] == 29 and e["prior_error"] < 0.6 and e["n_truth"] == 0
+        assert e["truth_corrected_error"] is None and e["truth_observed_error"] is None   # no truth: not scored
+    head = details["headline"]
+    assert head["n_experiments_truth"] == 0 and head["corrected_better_share"] is None
+    assert head["truth_corrected_error"] is None and head["prior_error"] is not None
+
+
+def test_truth_scores_the_corrected_belief_only_where_a_log_has_one(workdir):
+    """Experiment a has a ground truth (a pilot_truth table, as pilot_sim writes): its windows get a truth
+    letter — the GNG letter of the noise-free samples, windowed like the observed ones — and every letter is
+    scored against it; experiment b has none: only the prior and the forecast are scored."""
+    rng = np.random.default_rng(1)
+    ids = ["a/uav1.csv", "b/uav1.csv"]
+    samples = pl.concat([_samples(f) for f in ids])
+    # observed velocity = truth + noise; truth alternates slow / fast every 2 windows (4 s)
+    t = samples["t"].to_numpy()
+    fast = (np.floor(t / 4.0) % 2).astype(bool)
+    v_true = np.where(fast, 0.5, 0.05)
+    samples = samples.with_columns(vx=pl.Series(v_true + rng.normal(0, 0.08, len(t))), vy=pl.lit(0.0))
+    from pipeline.symbols.features import FeatureConfig, flight_features
+    seg = flight_features(samples, FeatureConfig(), _flights(ids))
+    cfg = GNGConfig(max_nodes_real=2, refine=5, utility_moves=0)
+    model, _ = fit_letters(seg, ("v", "v_z", "psi_dot"), cfg.estimator("real"))
+    save_gng(model, "models/gng/real.npz", feature_names=("v", "v_z", "psi_dot"))
+    write_table(add_letters(seg, ("v", "v_z", "psi_dot"), model), "data/symbols/segments_real.parquet", "segments")
+    write_table(_flights(ids), "data/flights/flights.parquet", "flights")
+    write_parts(samples, Path("data/flights/samples"))
+    a = samples.filter(pl.col("flight_id") == ids[0])
+    truth = pl.DataFrame({"experiment_id": "a", "uav_id": np.ones(a.height, np.int32), "t": a["t"],
+                          "x": a["x"], "y": a["y"], "z": a["z"], "vx": v_true[: a.height], "vy": 0.0, "vz": 0.0})
+    write_table(truth, "data/interim/pilot_truth.parquet", "pilot_truth")
+    _run()
+    table = read_table("data/eval/belief.parquet", "belief")
+    ta = table.filter(pl.col("experiment_id") == "a")
+    assert ta["truth"].null_count() == 0 and table.filter(pl.col("experiment_id") == "b")["truth"].null_count() == 20
+    # the truth letter is the GNG letter of the noise-free window: slow windows and fast windows differ
+    slow = model.predict(np.array([[0.05, 0.0, 0.0]]))[0]
+    assert (ta.filter((pl.col("window") // 2) % 2 == 0)["truth"] == slow).all()
+    assert (ta.filter((pl.col("window") // 2) % 2 == 1)["truth"] != slow).all()
+    per = {e["experiment_id"]: e for e in json.loads((workdir / "reports/eval/belief.json").read_text())["experiments"]}
+    assert per["a"]["n_truth"] == 19 and per["b"]["n_truth"] == 0
+    sa = ta.filter(pl.col("prior") >= 0)
+    assert per["a"]["truth_corrected_error"] == pytest.approx(float((sa["corrected"] != sa["truth"]).mean()))
+    assert per["a"]["truth_observed_error"] == pytest.approx(float((sa["observed"] != sa["truth"]).mean()))
+    assert per["b"]["truth_corrected_error"] is None and per["b"]["forecast_error"] is not None

@@ -15,6 +15,8 @@ import pytest
 import yaml
 
 from pipeline.reports.markdown import Markdown, md_escape
+from pipeline.reports.claims import ClaimInputs
+from pipeline.reports.claims import claims as all_claims
 from pipeline.reports.real_report import real_section
 from pipeline.reports.report import Claim, Figure, Table, write_latency_page, write_page, write_report
 
@@ -90,14 +92,16 @@ def _report_inputs(flights: pl.DataFrame, report) -> tuple[list[Table], list[Fig
              "division": None, "route": None, "motion": 0.5, "completion": 1.0, "unseen_completion": 1.0}
             for e in [*sorted(ok["experiment_id"].unique().to_list()), EVIL_EXPERIMENT]]
     belief = {"headline": {"n_experiments": len(exps), "prior_error": 0.4, "forecast_error": 0.3,
-                           "corrected_error": 0.2, "improved_share": 1.0}, "protocol": "loeo",
-              "experiments": [{"experiment_id": e["experiment_id"], "prior_error": 0.4, "forecast_error": 0.3,
-                               "corrected_error": 0.2} for e in exps]}
+                           "n_experiments_truth": 0}, "protocol": "loeo",
+              "order": [e["experiment_id"] for e in exps],
+              "experiments": [{"experiment_id": e["experiment_id"], "n_windows": 5, "n_truth": 0, "prior_error": 0.4,
+                               "forecast_error": 0.3} for e in exps]}
     real = {"headline": {"completion_success": 1.0, "path_rmse_m": 1.0, "path_rmse_cv_m": 2.0},
             "experiments": exps,
             "paths": {f: {"n_samples": 10, "rmse": 1.0, "rmse_cv": 2.0, "dtw": 0.5, "dtw_cv": 0.7}
                       for f in sorted(ok["flight_id"].to_list())}}
-    tables, figures, claims = real_section(belief, real)
+    tables, figures = real_section(belief, real)
+    claims = all_claims(ClaimInputs(belief=belief, real=real))
     # the per-file ingest report (reasons quote paths and cell contents) through the same table writer
     tables.append(Table("Ingested files", ["file", "experiment", "status", "reason"],
                         [[r.file, r.experiment_id, r.status, r.reason or ""] for r in report]))
@@ -128,7 +132,7 @@ def test_markdown_report_stays_inert(hostile_ingest, tmp_path):
     tables, figures, claims = _report_inputs(*hostile_ingest)
     md = write_report(tmp_path / "REPORT.md", INFO, tables, figures, claims).read_text()
     blocks = _tables(md)
-    assert len(blocks) == len(tables) + 1                      # + the claims table
+    assert len(blocks) == len(tables) + 2                      # + the claims tables (the paper's, beyond it)
     for block in blocks:                                      # every row keeps the header's column count
         counts = {len(re.findall(r"(?<!\\)\|", row)) for row in block}
         assert len(counts) == 1, block

@@ -63,7 +63,24 @@ def test_flat_likelihood_is_the_degenerate_case_only_of_the_pure_delta_rule():
     assert b.delta[1] == pytest.approx(0.0, abs=1e-12)       # flat -> Δ = 0 exactly
     cost = np.array([1.0, 1.0])
     assert select(b.delta, cost, 0.0) == 1                   # the paper's argmin Δ falls for it
-    assert select(b.delta + b.surprise, cost, 0.0) == 0      # free energy (default) does not
+    assert select(b.delta + b.surprise, cost, 0.0) == 0      # free energy (Δ + surprise, the ablation) does not
+
+
+def test_the_novelty_symbol_guards_the_paper_rule_against_a_flat_mismatch():
+    """The planner's convention (DESIGN §5.3): ∅ has the fixed mismatch J(∅) = τ. A candidate equally far from
+    every word by more than τ + log(p_max / p_∅) / β puts its belief on ∅, so its Δ ≈ −log p(∅) is the largest,
+    and the paper's argmin Δ prefers the expert-like candidate; one equally near every word (within τ) is the
+    degenerate case the guard does not reach — candidates built from the model's words are never that."""
+    p = np.array([0.001, 0.7, 0.2, 0.099])
+    tau, beta = 0.5, 12.0
+    far = tau + np.log(0.7 / 0.001) / beta + 0.3
+    J = np.array([[tau, 0.0, 0.9, 0.9],                  # expert-like
+                  [tau, far, far, far],                  # flat and far: novel
+                  [tau, 0.2, 0.2, 0.2]])                 # flat and near: degenerate
+    b = score(J, np.log(p), beta=beta)
+    assert b.novel_mass[1] > 0.9 and b.delta[1] > b.delta[0] > b.delta[2]
+    assert b.delta[1] == pytest.approx(-np.log(0.001), rel=0.1)
+    assert select(b.delta[:2], np.ones(2), 0.05) == 0
 
 
 def test_ties_within_delta_are_broken_by_cost():

@@ -147,6 +147,7 @@ def test_new_target_mission_scores_match_a_from_scratch_evaluation(planner, inst
     ms = MissionScorer(lex, scene, cfg)
     t = d2.records["mission"].candidates
     new = instance.n_targets + 1
+    words, qs, costs = [], [], []
     for row in t.iter_rows(named=True):
         u, i = row["uav_id"], row["insert_at"]
         routes = [list(r) for r in d.routes]
@@ -157,9 +158,13 @@ def test_new_target_mission_scores_match_a_from_scratch_evaluation(planner, inst
         n = np.array([len(r) for r in fly], dtype=float)
         masks = np.array([lex.mask_of_letters(scene.letters[r]) for r in fly], dtype=np.uint64)
         b, _, _ = ms.beliefs(ms.context(len(fly)), masks, ms.group_cost(L, O, n))
-        dq = ms.swarm_belief(np.array([len(fly)])).delta[0]
-        assert row["delta"] == pytest.approx(dq + b.delta.mean(), rel=1e-9, abs=1e-9)
-        assert row["cost"] == pytest.approx(ms.group_cost(L, O, n).sum() + cfg.w_launch * len(fly), rel=1e-9)
+        words.append(b.delta.mean())
+        qs.append(len(fly))
+        costs.append(ms.group_cost(L, O, n).sum() + cfg.w_launch * len(fly))
+        assert row["cost"] == pytest.approx(costs[-1], rel=1e-9)
+    # the swarm-size belief carries the mission cost's excess over the cheapest candidate's (κ_plan)
+    dq = ms.swarm_belief(np.array(qs), np.array(costs)).delta
+    assert t["delta"].to_numpy() == pytest.approx(dq + np.array(words), rel=1e-9, abs=1e-9)
 
 
 def test_planner_section_is_validated():

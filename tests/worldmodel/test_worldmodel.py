@@ -293,3 +293,38 @@ def test_fit_from_the_file_in_batches_equals_the_in_memory_fit(tmp_path, monkeyp
             parts.write(seg.slice(half))
         c = WorldModel.fit(demos, tmp_path / "segments_parts", CFG)
         assert c.equals(a) and c.meta["input_hash"] == a.meta["input_hash"]
+
+
+def test_flattened_models_drop_the_frequencies(wm):
+    """The attribution's floors: the vocabulary scope keeps which words occur under which parent and drops how
+    often; the dictionary scope (no learning) makes every plan-level row uniform over the words that can occur
+    there at all; both renumber the ids in word order (a fitted model's ids follow the counts)."""
+    for scope in ("vocabulary", "dictionary"):
+        f = wm.flattened(scope)
+        for lvl in wm.levels():
+            words = f.dictionary(lvl)["word"].to_list()
+            assert words[0] == NOVELTY and words[1:] == sorted(words[1:])
+            assert set(words) == set(wm.dictionary(lvl)["word"].to_list())
+            assert set(f.counts(lvl)[1:].tolist()) <= {0, 1}
+        # mission -> route: uniform over the observed children in both scopes (no other route word can occur)
+        for mword in wm.dictionary("mission")["word"].to_list()[1:]:
+            kids = {w for w in wm.dictionary("route")["word"].to_list()[1:]
+                    if wm.counts("mission", "route")[[wm.symbol_id("mission", mword)]].toarray()[0][
+                        wm.symbol_id("route", w)] > 0}
+            row = f.p_ref("route", parent=mword)
+            p_kids = {row[f.symbol_id("route", w)] for w in kids}
+            assert len(p_kids) == 1 and max(row) == next(iter(p_kids))
+    v, d = wm.flattened("vocabulary"), wm.flattened("dictionary")
+    # context N10/Q1 saw one mission word ("0a", mission 2); with no learning every mission word is as likely there
+    words = wm.dictionary("mission")["word"].to_list()[1:]
+    pv, pd = v.p_ref("mission", parent="N10/Q1"), d.p_ref("mission", parent="N10/Q1")
+    assert len(words) > 1 and len({pd[d.symbol_id("mission", w)] for w in words}) == 1
+    assert pv[v.symbol_id("mission", "0a")] > max(pv[v.symbol_id("mission", w)] for w in words if w != "0a")
+    # phrases: under a context of Q UAVs only the phrases of Q words (the one-word phrase is not possible under Q2)
+    pd = d.p_ref("phrase", parent="N10/Q2")
+    two = [w for w in wm.dictionary("phrase")["word"].to_list()[1:] if w.count("|") == 1]
+    assert len({pd[d.symbol_id("phrase", w)] for w in two}) == 1 and pd[d.symbol_id("phrase", "0a")] < pd[
+        d.symbol_id("phrase", two[0])]
+    # the swarm-size row of every N bucket: uniform over every Q seen anywhere
+    pq = d.p_ref("q_used", parent="N10")
+    assert len({pq[d.symbol_id("q_used", q)] for q in (1, 2)}) == 1
