@@ -10,7 +10,7 @@ split) and models/worldmodel. Measures on the first --missions test missions (N 
     the new target — targets: plan <= 20 ms at N = 50, on_new_target <= 1 ms;
 (b) plan cost under the expert's own objective (``paper`` mode), as a ratio to the expert's demonstration
     (target mean <= 1.05) and to cheapest insertion + 2-opt with the planner's swarm size (target mean < 1),
-    for the default planner and the ablations (no 2-opt polish of the route, the paper's pure argmin Δ);
+    for the default planner (the paper's argmin Δ) and the ablations (no 2-opt polish candidate, Δ + surprise);
 (c) ``motion_step`` latency per UAV — filter predict + update + motion decision — with the EKF and with a
     500-particle PF (targets <= 0.2 ms, <= 2 ms), against one UAV-step of the expert's RF simulator, and the
     closed-loop simulation of whole missions against the expert's RF simulation of the same routes.
@@ -97,7 +97,7 @@ def main() -> int:
     base = PlannerConfig()
     variants = {"default (route 2-opt polish on)": base,
                 "ablation: no 2-opt polish": R(base, route=R(base.route, polish=False)),
-                "ablation: pure argmin Δ (rule=delta)": R(base, rule="delta")}
+                "ablation: Δ + surprise (rule=free_energy)": R(base, rule="free_energy")}
     planners = {k: Planner(wm, v) for k, v in variants.items()}
     P = planners["default (route 2-opt polish on)"]
     for p in planners.values():
