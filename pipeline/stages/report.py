@@ -155,6 +155,8 @@ def main() -> None:
         motion, mtitle = _closest_approach_decision(planner, d, m, flown)
         abnormality_figure(d, FIG / "fig04_abnormality.png", motion, mtitle, p.planner.rule)
         facts = "; ".join(level_sentence(lvl, t, DELTA_TOL) for lvl, t in fig4_tables(d, motion).items())
+        flat = compare.get("planners", {}).get(f"proposed/{ev.filters[0]}", {}).get("motion_flat_share", {})
+        arg = compare.get("planners", {}).get(f"proposed/{ev.filters[0]}", {}).get("motion_argmin_share", {})
         figs.append(
             Figure(
                 "figures/fig04_abnormality.png",
@@ -162,8 +164,11 @@ def main() -> None:
                 f"Mission {m.mission_id}: Δ of every candidate at the mission, route and motion level (the motion "
                 f"panel: {mtitle or 'the first take-off decision'}); the selected one in red. Applied: "
                 f"{p.planner.rule_text()}. In this decision: {facts}. Chosen: {d.n_used} UAVs, Δ mission "
-                f"{d.delta['mission']:.2f}, route {d.delta['route']:.2f}. Paper: the least abnormal candidate is "
-                "executed.",
+                f"{d.delta['mission']:.2f}, route {d.delta['route']:.2f}. Over every closed-loop motion decision "
+                f"({ev.filters[0].upper()}): Δ flat in {fmt(100 * flat['mean'], 1) if flat.get('mean') is not None else '–'} "
+                f"% of the decisions per flight (mean), the least Δ executed in "
+                f"{fmt(100 * arg['mean'], 1) if arg.get('mean') is not None else '–'} %. Paper: the least abnormal "
+                "candidate is executed.",
             )
         )
         row = flights.filter(
