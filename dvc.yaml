@@ -62,8 +62,10 @@ stages:
     - pipeline/flightlogs/core.py
     - pipeline/flightlogs/csvlogs.py
     - pipeline/flightlogs/detect.py
+    - pipeline/flightlogs/mavlogs.py
     - pipeline/flightlogs/pilot_sim.py
     - pipeline/flightlogs/readers.py
+    - pipeline/flightlogs/tables.py
     - pipeline/io.py
     - pipeline/params.py
     - pipeline/schemas.py
@@ -95,7 +97,9 @@ stages:
     - pipeline/flightlogs/ingest.py
     - pipeline/flightlogs/ingest_cache.py
     - pipeline/flightlogs/manifest.py
+    - pipeline/flightlogs/mavlogs.py
     - pipeline/flightlogs/readers.py
+    - pipeline/flightlogs/tables.py
     - pipeline/flightlogs/visits.py
     - pipeline/flightlogs/writer.py
     - pipeline/io.py
@@ -586,6 +590,7 @@ stages:
     - data/flights/flights.parquet
     - data/flights/exp_targets.parquet
     - data/flights/pilot_plans.parquet
+    - data/flights/visits.parquet
     - data/flights/samples
     - data/eval/belief.parquet
     - reports/eval/belief.json

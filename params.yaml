@@ -135,12 +135,14 @@ ingest:                  # flight logs -> flights, samples, visits (stage `inges
     max_gap_s: 86400.0   # a timestamp this far after the previous one rejects the file (a corrupted stamp) [s]
     max_speed: 150.0     # a row jumping faster than this from the last kept one (or logging a faster velocity) is dropped [m/s]
     mcap_topic: null     # ROS 2 topic to read (null = auto, odometry preferred; a manifest may name one)
+    min_tracked_fraction: 0.2  # a pose table with fewer tracked rows than this (the rest: dropouts, empty/NaN cells) is rejected
   visits:                # target visits and dwell detection (pipeline.flightlogs.VisitConfig)
     visit_radius: 0.5    # a visit = a stop within this horizontal radius of a target [m]
     v_dwell: 0.2         # dwell / stop = horizontal speed below this [m/s]
     t_dwell: 2.0         # ... for at least this long (visits: half of it inside the radius) [s]
     cluster_radius: 1.0  # dwell points of an experiment closer than this are one target [m]
     depot_radius: 1.0    # dwells within this radius of take-off are the depot, not a target [m]
+    mission_radius: 5.0  # a waypoint of the log's own mission is visited within this radius when the log does not say when [m]
 
 features:                # motion features phi of demonstration legs and flights -> segments (stage `features`)
   window_s: 2.0          # window length w of simulated legs [s]

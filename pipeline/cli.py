@@ -52,6 +52,14 @@ def _check_run(args: argparse.Namespace) -> int:
         m = fl.meta
         first = m.warnings[0] if m.warnings else "none"
         extra = f"  topic: {printable(m.extra['topic'])}\n" if "topic" in m.extra else ""
+        if "modes" in m.extra:
+            from pipeline.flightlogs.mavlogs import mission_targets
+
+            modes = list(dict.fromkeys(v for _, v in m.extra["modes"]))
+            items = m.extra.get("mission", {}).get("items", [])
+            extra += (f"  flight modes: {printable(' -> '.join(v for _, v in m.extra['modes'][:12]))}"
+                      f"{' ...' if len(m.extra['modes']) > 12 else ''} ({len(modes)} distinct)\n"
+                      f"  mission items: {len(items)} ({len(mission_targets(m.extra))} waypoints as targets)\n")
         print(f"{printable(f)}: OK\n  format: {m.format}\n  duration: {m.duration_s:.1f} s\n  rows: {m.n_raw_rows}\n"
               f"  invalid rows: {m.n_invalid_rows}\n  samples: {m.n_samples} at {cfg.rate_hz:g} Hz "
               f"({m.n_valid_samples} valid)\n{extra}  first problem: {printable(first)}")

@@ -117,14 +117,17 @@ SCHEMAS: dict[str, pa.Schema] = {
         ("x", f64), ("y", f64), ("z", f64), ("observed", i32), ("prior", i32), ("forecast", i32), ("corrected", i32),
         ("decoded", i32), ("truth", i32), ("loglik", f64), ("n_train_windows", i64)], nullable=("x", "y", "z", "truth")),
     # beyond DESIGN §4 (success_rate): per real experiment, the four success levels (null = not applicable)
-    "success": _s("success", "success_rate", 1, [
+    # targets: manifest | mission (the log's own uploaded mission) | dwell | none; route_flown: the planner's order
+    # against the order the vehicles actually flew (first visits); formats, duration_s: of the experiment's logs
+    "success": _s("success", "success_rate", 2, [
         ("experiment_id", utf8), ("n_flights", i32), ("synthetic", boolean), ("targets", utf8),
-        ("pilot_allocation", boolean),
+        ("pilot_allocation", boolean), ("formats", utf8), ("duration_s", f64),
         ("n_targets", i32), ("scale", f64), ("n_uavs_planned", i32), ("division", f64), ("route", f64),
-        ("motion", f64), ("completion", f64), ("division_ari", f64), ("order_tau", f64), ("unseen_completion", f64),
-        ("delta_mission", f64), ("unseen_delta_mission", f64), ("makespan_s", f64)],
-        nullable=("scale", "n_uavs_planned", "division", "route", "motion", "completion", "division_ari",
-                  "order_tau", "unseen_completion", "delta_mission", "unseen_delta_mission", "makespan_s")),
+        ("route_flown", f64), ("motion", f64), ("completion", f64), ("division_ari", f64), ("order_tau", f64),
+        ("unseen_completion", f64), ("delta_mission", f64), ("unseen_delta_mission", f64), ("makespan_s", f64)],
+        nullable=("duration_s", "scale", "n_uavs_planned", "division", "route", "route_flown", "motion", "completion",
+                  "division_ari", "order_tau", "unseen_completion", "delta_mission", "unseen_delta_mission",
+                  "makespan_s")),
     "wm_costs": _s("wm_costs", "worldmodel", 1, [
         ("level", utf8), ("id", i32), ("stat", utf8), ("n", i64), ("mean", f64), ("std", f64)]),
 }

@@ -33,8 +33,8 @@ from pipeline.config import check, param
 from pipeline.evaluation.metrics import division_similarity, match_uavs, order_similarity
 from pipeline.scenarios import MissionInstance
 
-__all__ = ["SuccessConfig", "ModelFrame", "model_frame", "experiment_instance", "pilot_routes", "plan_levels",
-           "completion_success", "unseen_layout"]
+__all__ = ["SuccessConfig", "ModelFrame", "model_frame", "experiment_instance", "pilot_routes", "flown_routes",
+           "experiment_levels", "target_source", "plan_levels", "completion_success", "unseen_layout"]
 
 
 @dataclass(frozen=True)
@@ -101,6 +101,26 @@ def pilot_routes(pilot_plan: pl.DataFrame, ids: list[int]) -> list[list[int]]:
             for _, g in pilot_plan.sort("uav_id").group_by("uav_id", maintain_order=True)]
 
 
+def flown_routes(visits: pl.DataFrame, ids: list[int]) -> list[list[int]]:
+    """The order each UAV actually flew (one experiment's `visits`): its first visit of each target, in time order,
+    in instance target numbers (1 + index in ids); a UAV without visits gives an empty route."""
+    pos = {t: i + 1 for i, t in enumerate(ids)}
+    out = []
+    for _, g in visits.sort("uav_id", "t_arrive").group_by("uav_id", maintain_order=True):
+        seq = [pos[t] for t in g.unique("target_id", keep="first", maintain_order=True)["target_id"].to_list()
+               if t in pos]
+        out.append(seq)
+    return out
+
+
+def target_source(targets: pl.DataFrame) -> str:
+    """Where an experiment's targets came from: manifest, mission (the log's own), dwell (detected), or none."""
+    if targets.height == 0:
+        return "none"
+    src = set(targets["source"].to_list())
+    return next((s for s in ("manifest", "mission", "dwell") if s in src), sorted(src)[0])
+
+
 def plan_levels(planned: list[list[int]], pilots: list[list[int]], n_targets: int) -> dict:
     """Division and route success (module docstring) and the raw ARI / undirected Kendall τ behind them."""
     pairs = match_uavs(planned, pilots)
@@ -108,6 +128,24 @@ def plan_levels(planned: list[list[int]], pilots: list[list[int]], n_targets: in
     tau, _ = order_similarity(planned, pilots, directed=False)
     return {"division": float(division), "route": float((tau + 1.0) / 2.0) if np.isfinite(tau) else None,
             "division_ari": division_similarity(planned, pilots, n_targets), "order_tau": tau}
+
+
+def experiment_levels(planned: list[list[int]], pilots: list[list[int]] | None,
+                      flown: list[list[int]] | None, n_targets: int) -> dict:
+    """One experiment's division and route levels (DESIGN §5.6). ``route`` compares the planned order with the
+    pilots' planned one (a manifest's or the log's uploaded mission), ``route_flown`` with the order the vehicles
+    actually flew (first visits). The division compares the planner's allocation with the pilots' when there is
+    one, else with which vehicle visited which target (a multi-vehicle experiment without a pilot plan). A level
+    the experiment lacks the data for is None (n/a)."""
+    out: dict = {}
+    if pilots:
+        out.update(plan_levels(planned, pilots, n_targets))
+    if flown and any(flown):
+        fl = plan_levels(planned, flown, n_targets)
+        out["route_flown"] = fl["route"]
+        if not pilots:
+            out.update(division=fl["division"], division_ari=fl["division_ari"])
+    return out
 
 
 def completion_success(result, n_targets: int) -> bool:

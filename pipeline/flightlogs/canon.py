@@ -286,7 +286,10 @@ class Canonicaliser:
                 loc_b, ins_b = loc[off:], ins[off:]
                 ident = bool(body) and loc_b.size == n and loc_b[0] == 0 and loc_b[-1] == n - 1 and bool(
                     np.all(np.diff(loc_b) == 1))  # raw sample j of the body on grid point j
-        vg = np.zeros(n, bool) if tv is None else valid_grid(tg, tv, self.config.gap_s)
+        # a log that samples slower than gap_s allows (telemetry at ~1 Hz) gives its own tolerance: a gap is then a
+        # missing message, not the stream's normal period
+        gap_s = max(self.config.gap_s, float(self.extra.get("min_gap_s", 0.0)))
+        vg = np.zeros(n, bool) if tv is None else valid_grid(tg, tv, gap_s)
         n_vg = int(np.count_nonzero(vg))
         keys = body.keys() if body else (c.keys() if c is not None else ())
         mode = "interp"
@@ -367,6 +370,10 @@ class Canonicaliser:
             extra = f"; {self.n_implausible} implausible (first at {self.first_implausible})" if self.n_implausible else ""
             raise self._error(f"none of the {self.n_raw} rows has a usable position (no GPS fix / all rows "
                               f"flagged invalid{extra})")
+        tracked = self.extra.get("tracked_fraction")
+        if tracked is not None and tracked < cfg.min_tracked_fraction:
+            raise self._error(f"only {tracked:.0%} of the {self.n_raw} rows are tracked (the rest are dropouts: empty "
+                              f"or NaN cells), expected at least min_tracked_fraction {cfg.min_tracked_fraction:.0%}")
         if self.n_implausible > self.n_kept:
             raise self._error(f"{self.n_implausible} of {self.n_raw} rows are physically implausible (faster than "
                               f"max_speed {cfg.max_speed:g} m/s from the previous good row; first at "

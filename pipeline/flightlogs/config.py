@@ -22,6 +22,8 @@ class CanonConfig:
     max_speed: float = param(150.0, gt=0, doc="a row whose position jumps faster than this from the last kept row, "
                              "or whose logged velocity exceeds it, is dropped as implausible [m/s]")
     mcap_topic: str | None = param(None, doc="ROS 2 topic to read (null = auto, odometry preferred)")
+    min_tracked_fraction: float = param(0.2, ge=0, le=1, doc="a pose table with fewer tracked rows than this "
+                                                             "fraction (the rest dropouts) is rejected")
 
     def __post_init__(self):
         check(self)
@@ -36,6 +38,8 @@ class VisitConfig:
     t_dwell: float = param(2.0, gt=0, doc="... for at least this long [s]")
     cluster_radius: float = param(1.0, gt=0, doc="dwell points closer than this are one target [m]")
     depot_radius: float = param(1.0, ge=0, doc="dwells within this radius of the take-off point are the depot [m]")
+    mission_radius: float = param(5.0, gt=0, doc="a waypoint of the log's own mission counts as visited within this "
+                                                 "radius when the log does not say when it was flown [m]")
 
     def __post_init__(self):
         check(self)

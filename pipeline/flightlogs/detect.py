@@ -6,10 +6,12 @@ from pathlib import Path
 
 from pipeline.errors import FlightLogError
 from pipeline.flightlogs.binlogs import MCAP_MAGIC, ULOG_MAGIC
+from pipeline.flightlogs.mavlogs import is_dataflash, is_tlog
+from pipeline.flightlogs.tables import is_pose_table
 
 __all__ = ["FORMATS", "detect_format"]
 
-FORMATS = ("airdata", "dji_csv", "euroc", "tum", "mcap", "ulog")
+FORMATS = ("airdata", "dji_csv", "euroc", "tum", "mcap", "ulog", "tlog", "dataflash", "table")
 _NUM = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$|^[+-]?(nan|inf)$", re.I)
 
 
@@ -28,10 +30,15 @@ def detect_format(path: str | Path) -> str:
         return "mcap"
     if head.startswith(ULOG_MAGIC):
         return "ulog"
+    if is_dataflash(head):
+        return "dataflash"
+    if is_tlog(head):
+        return "tlog"
     if b"\x00" in head:
         nul = head.index(b"\0")
         raise FlightLogError(f"{path}: byte {nul}: binary content without a known magic number "
-                             f"(expected a text log, an MCAP or a ULog file; extension {path.suffix!r} is not used)")
+                             f"(expected a text log, an MCAP, a ULog, a MAVLink telemetry log or a DataFlash file; "
+                             f"extension {path.suffix!r} is not used)")
     cut = head if len(head) < (1 << 16) else head[: head.rfind(b"\n") + 1] or head
     try:
         text = cut.decode("utf-8-sig")
@@ -54,6 +61,9 @@ def detect_format(path: str | Path) -> str:
         tok = data[0].split()
         if len(tok) == 8 and all(_NUM.match(x) for x in tok):
             return "tum"
+    if is_pose_table(lines):
+        return "table"
     raise FlightLogError(f"{path}: line 1: unrecognised log format (header {first[:80]!r}); expected an AirData CSV "
                          "(time(millisecond),...), a DJI verbose CSV (CUSTOM.updateTime, OSD.latitude,...), EuRoC "
-                         "(#timestamp, p_RS_R_x [m],...), TUM (8 numbers per line), MCAP or ULog")
+                         "(#timestamp, p_RS_R_x [m],...), TUM (8 numbers per line), a pose table (a header with a "
+                         "time column and x, y, z), MCAP, ULog, MAVLink tlog or DataFlash")

@@ -22,6 +22,7 @@ import pyarrow.parquet as pq
 from pipeline.errors import FlightLogError, ManifestError
 from pipeline.flightlogs.config import IngestConfig
 from pipeline.flightlogs.manifest import Experiment, discover_experiments, to_local
+from pipeline.flightlogs.mavlogs import mission_targets, mission_visits
 from pipeline.flightlogs.ingest_cache import IngestCache, paused_gc
 from pipeline.flightlogs.writer import SamplesParts, write_flight
 from pipeline.flightlogs.visits import (
@@ -154,11 +155,11 @@ def _read_flight(fe, fid: str, sink, samples: VisitInput, config: IngestConfig, 
     """One flight into ``sink`` (its own part) and ``samples``: from the cache when it holds the file's entry
     (keyed by ``digest``, the future of the file's sha256), else read with :func:`write_flight` (and kept in the
     cache)."""
-    kw = dict(config=config.canon, origin=origin, mcap_topic=fe.topic)
+    kw = dict(config=config.canon, origin=origin, mcap_topic=fe.topic, table=fe.table)
     if cache is None:
         with sink.flight() as w:
             return write_flight(w, fe.path, fid, fe.format, observer=samples, **kw)
-    key = cache.flight_key(digest.result(), fe.format, fe.topic, origin, fid)
+    key = cache.flight_key(digest.result(), fe.format, fe.topic, origin, fid, fe.table)
     entry = cache.flight(key)
     if entry is not None:
         meta = cache.replay_flight(key, entry, fe.path)     # a cached rejection raises its error
@@ -192,6 +193,7 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
     targets = {"pos": None, "error": None}   # manifest targets in the local frame, computed once
     pending = []                             # (flight_id, uav_id, samples) of flights waiting for the targets
     dwells = []
+    missions = []                            # (flight_id, uav_id, meta, samples) of flights with their own mission
 
     def targets_final() -> bool:
         return origin is not None or all("x" in p for _, p in exp.targets)
@@ -242,7 +244,9 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
                 pending.append((fid, fe.uav_id, samples))
                 if targets_final():
                     visit_pending()
-            else:  # no manifest targets: this flight's dwells, clustered across the experiment below
+            else:  # no manifest targets: the log's own mission, else this flight's dwells (clustered below)
+                if mission_targets(m.extra):
+                    missions.append((fid, fe.uav_id, m, samples))
                 dwells.append(dwell_points(samples, vc).with_columns(
                     flight_id=pl.lit(fid), experiment_id=pl.lit(exp.experiment_id), uav_id=pl.lit(fe.uav_id, pl.Int32)))
             del samples
@@ -264,6 +268,9 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
         ids = np.array([tid for tid, _ in exp.targets], np.int32)
         out["exp_targets"].extend((exp.experiment_id, int(i), *map(float, p), "manifest")
                                   for i, p in zip(ids, targets["pos"]))
+    elif missions:
+        _mission_rows(exp, missions, origin, vc, where, out, report, base, config.strict)
+        return
     elif dwells:
         dw = pl.concat(dwells).sort(["t_arrive", "flight_id"])
         xy = dw.select("x", "y").to_numpy()
@@ -272,6 +279,49 @@ def _experiment(exp: Experiment, config: IngestConfig, base: Path | None, out: d
         out["exp_targets"].extend((exp.experiment_id, int(t) + 1, float(x), float(y), float("nan"), "dwell")
                                   for t, (x, y) in zip(*cluster_means(xy, lab)))
         out["visits"].extend(_visit_rows(dw))
+    if exp.pilot_allocation:
+        for u, seq in sorted(exp.pilot_allocation.items()):
+            out["pilot_plans"].extend((exp.experiment_id, u, k, t) for k, t in enumerate(seq))
+
+
+def _mission_rows(exp: Experiment, missions: list, origin, vc, where: str, out: dict, report: list, base, strict: bool):
+    """The experiment's targets, planned orders and visits from its logs' own missions (DESIGN §5.6): the navigation
+    waypoints of every flight's uploaded mission (the same place in two missions is one target, ids by first
+    appearance), each UAV's planned order its mission's order, its visits the moments its log says it moved on to
+    the next item (``MISSION_CURRENT``) or, without those, stays within ``mission_radius`` of a waypoint. A
+    manifest's targets and pilot allocation override all of this."""
+    ids: dict[tuple, int] = {}
+    pos: list[tuple] = []
+    plans = []
+    try:
+        for fid, uav_id, meta, samples in missions:
+            seq_map, order = {}, []
+            for wp in mission_targets(meta.extra):
+                key = (round(wp["lat"], 6), round(wp["lon"], 6))
+                if key not in ids:
+                    ids[key] = len(ids) + 1
+                    geo = dict(wp, alt=wp["alt"] + (origin[2] if wp["relative_alt"] and origin else 0.0))
+                    pos.append(to_local(geo, origin, where, f"mission item {wp['seq']} of {fid}"))
+                tid = ids[key]
+                seq_map[wp["seq"]] = (tid, *pos[tid - 1][:2])
+                if tid not in order:
+                    order.append(tid)
+            plans.append((fid, uav_id, meta, samples, seq_map, order))
+    except ManifestError as e:
+        report.append(_reject_manifest(exp.experiment_id, exp.manifest or exp.folder, e, base, strict))
+        return
+    out["exp_targets"].extend((exp.experiment_id, i + 1, *map(float, p), "mission") for i, p in enumerate(pos))
+    radius = dataclasses.replace(vc, visit_radius=max(vc.visit_radius, vc.mission_radius))
+    for fid, uav_id, meta, samples, seq_map, order in plans:
+        rows = mission_visits(meta.extra, seq_map)
+        if rows is None:
+            tids = np.array([t for t, _, _ in seq_map.values()], np.int32)
+            xy = np.array([[x, y] for _, x, y in seq_map.values()])
+            v = radius_visits(samples, xy, tids, radius, min_stay_s=0.0)
+            rows = [tuple(r) for r in v.select("target_id", "t_arrive", "t_leave", "x", "y").iter_rows()]
+        out["visits"].extend((fid, exp.experiment_id, uav_id, *r) for r in rows)
+        if not exp.pilot_allocation:
+            out["pilot_plans"].extend((exp.experiment_id, uav_id, k, t) for k, t in enumerate(order))
     if exp.pilot_allocation:
         for u, seq in sorted(exp.pilot_allocation.items()):
             out["pilot_plans"].extend((exp.experiment_id, u, k, t) for k, t in enumerate(seq))

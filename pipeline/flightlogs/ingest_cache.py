@@ -149,9 +149,10 @@ class IngestCache:
             self._new_index[str(path)] = [st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_ino, sha256]
 
     # ------------------------------------------------------------------------------------------------ flights
-    def flight_key(self, sha256: str, format: str | None, topic: str | None, origin, flight_id: str) -> str:
+    def flight_key(self, sha256: str, format: str | None, topic: str | None, origin, flight_id: str,
+                   table=None) -> str:
         return _sha(self._salt, sha256, format, topic, None if origin is None else [float(v) for v in origin],
-                    flight_id)
+                    flight_id, None if table is None else repr(table))
 
     def _part_ok(self, key: str, e: dict) -> bool:
         if e.get("part") is None:

@@ -14,10 +14,11 @@ import yaml
 
 from pipeline.errors import ManifestError
 from pipeline.flightlogs.detect import FORMATS
+from pipeline.flightlogs.tables import TABLE_FIELDS, TableSpec
 
 __all__ = ["FlightEntry", "Experiment", "load_manifest", "discover_experiments", "LOG_SUFFIXES", "to_local"]
 
-LOG_SUFFIXES = (".csv", ".txt", ".tum", ".mcap", ".ulg", ".ulog")
+LOG_SUFFIXES = (".csv", ".txt", ".tum", ".mcap", ".ulg", ".ulog", ".tlog", ".bin", ".log", ".tsv", ".dat")
 _KEYS = {"experiment", "synthetic", "origin", "depot", "targets", "flights", "pilot_allocation", "description",
          "generator", "units", "seed"}
 
@@ -25,10 +26,11 @@ _KEYS = {"experiment", "synthetic", "origin", "depot", "targets", "flights", "pi
 @dataclass(frozen=True)
 class FlightEntry:
     path: Path           # resolved absolute path, inside the experiment folder
-    name: str            # path relative to the experiment folder (posix)
+    name: str            # path relative to the experiment folder (posix); "<file>#<group>" for a vehicle of a wide table
     uav_id: int
     format: str | None = None
     topic: str | None = None
+    table: TableSpec | None = None   # a manifest's `format: table` description (columns, group, time unit, frame)
 
 
 @dataclass(frozen=True)
@@ -146,9 +148,9 @@ def load_manifest(path: str | Path, experiment_id: str | None = None) -> Experim
         key = f"flights[{i}]"
         if not isinstance(f, dict) or "file" not in f:
             raise ManifestError(f"{where}: {key}: expected a mapping with 'file' and 'uav'")
-        bad = sorted(set(f) - {"file", "uav", "format", "topic"})
+        bad = sorted(set(f) - _FLIGHT_KEYS)
         if bad:
-            raise ManifestError(f"{where}: {key}.{bad[0]}: unknown key (expected file, uav, format, topic)")
+            raise ManifestError(f"{where}: {key}.{bad[0]}: unknown key (expected {', '.join(sorted(_FLIGHT_KEYS))})")
         p = _inside(folder, f["file"], f"{key}.file", where)
         uav = f.get("uav", i + 1)
         if isinstance(uav, bool) or not isinstance(uav, int) or uav < 1:
@@ -159,11 +161,20 @@ def load_manifest(path: str | Path, experiment_id: str | None = None) -> Experim
         topic = f.get("topic")
         if topic is not None and not isinstance(topic, str):
             raise ManifestError(f"{where}: {key}.topic: got {topic!r}, expected a string")
-        flights.append(FlightEntry(path=p, name=p.relative_to(folder.resolve()).as_posix(), uav_id=uav, format=fmt,
-                                   topic=topic))
+        table = _table_spec(f, key, where) if fmt == "table" else None
+        if fmt != "table" and any(k in f for k in _TABLE_KEYS):
+            k = next(k for k in _TABLE_KEYS if k in f)
+            raise ManifestError(f"{where}: {key}.{k}: only for `format: table` entries")
+        name = p.relative_to(folder.resolve()).as_posix()
+        flights.append(FlightEntry(path=p, name=name + (f"#{table.group}" if table and table.group else ""),
+                                   uav_id=uav, format=fmt, topic=topic, table=table))
     uavs = [f.uav_id for f in flights]
     if len(set(uavs)) != len(uavs):
-        raise ManifestError(f"{where}: flights: uav ids {uavs} are not unique (one log per UAV)")
+        raise ManifestError(f"{where}: flights: uav ids {uavs} are not unique (one flight per UAV)")
+    names = [f.name for f in flights]
+    if len(set(names)) != len(names):
+        dup = next(n for n in names if names.count(n) > 1)
+        raise ManifestError(f"{where}: flights: {dup!r} is listed twice (a wide table: give each entry its `group`)")
     alloc = None
     if data.get("pilot_allocation") is not None:
         pa = data["pilot_allocation"]
@@ -185,6 +196,37 @@ def load_manifest(path: str | Path, experiment_id: str | None = None) -> Experim
         raise ManifestError(f"{where}: synthetic: got {synthetic!r}, expected true/false")
     return Experiment(experiment_id=exp_id, folder=folder, flights=tuple(flights), manifest=path, origin=origin,
                       depot=depot, targets=tuple(targets), pilot_allocation=alloc, synthetic=synthetic)
+
+
+_FLIGHT_KEYS = {"file", "uav", "format", "topic", "group", "columns", "time_unit", "frame"}
+_TABLE_KEYS = ("group", "columns", "time_unit", "frame")
+
+
+def _table_spec(f: dict, key: str, where: str) -> TableSpec:
+    """A `format: table` entry's description of its pose table (:class:`~pipeline.flightlogs.tables.TableSpec`)."""
+    cols = f.get("columns") or {}
+    if not isinstance(cols, dict):
+        raise ManifestError(f"{where}: {key}.columns: expected a mapping field -> header name, got {cols!r}")
+    bad = sorted(set(map(str, cols)) - set(TABLE_FIELDS))
+    if bad:
+        raise ManifestError(f"{where}: {key}.columns.{bad[0]}: unknown field (known: {', '.join(TABLE_FIELDS)})")
+    for k, v in cols.items():
+        if not isinstance(v, str) or not v.strip():
+            raise ManifestError(f"{where}: {key}.columns.{k}: got {v!r}, expected a header name")
+    if cols and not all(k in cols for k in ("t", "x", "y", "z")):
+        missing = next(k for k in ("t", "x", "y", "z") if k not in cols)
+        raise ManifestError(f"{where}: {key}.columns.{missing}: missing (columns needs at least t, x, y, z)")
+    group = f.get("group")
+    if group is not None and (not isinstance(group, str) or not group.strip()):
+        raise ManifestError(f"{where}: {key}.group: got {group!r}, expected the vehicle's name in the group row")
+    unit = f.get("time_unit")
+    if unit is not None and unit not in ("s", "ms", "us", "ns"):
+        raise ManifestError(f"{where}: {key}.time_unit: got {unit!r}, expected s, ms, us or ns")
+    frame = f.get("frame", "enu")
+    if frame not in ("enu", "ned"):
+        raise ManifestError(f"{where}: {key}.frame: got {frame!r}, expected enu (z up) or ned (z down)")
+    return TableSpec(columns=tuple((str(k), str(v)) for k, v in cols.items()), group=group, time_unit=unit,
+                     frame=frame)
 
 
 def _is_log(e: os.DirEntry) -> bool:

@@ -7,6 +7,7 @@ from pipeline.reports.report import Figure, Table, fmt
 __all__ = ["real_section"]
 
 LEVELS = ("division", "route", "motion", "completion")
+_SOURCE = {"manifest": "manifest", "mission": "the log's mission", "dwell": "dwell detection", "none": "none"}
 
 
 def _pct(x) -> str:
@@ -36,13 +37,17 @@ def real_section(belief_details: dict, real_details: dict) -> tuple[list[Table],
     synth = sum(1 for e in exps if e.get("synthetic"))
     where = (f"{len(exps)} experiments ({synth} synthetic pilot_sim, {len(exps) - synth} from data/raw/flights/)"
              if exps else "no experiments")
-    per_belief = {e["experiment_id"]: e for e in belief_details.get("experiments", [])}
-    rows = []
+    real_rows, synth_rows = [], []
     for e in exps:
-        b = per_belief.get(e["experiment_id"], {})
-        rows.append([e["experiment_id"] + (" (synthetic)" if e.get("synthetic") else ""), e["targets"],
-                     str(e["n_targets"]), fmt(e.get("scale"), 1), *(_pct(e.get(k)) for k in LEVELS),
-                     _pct(e.get("unseen_completion"))])
+        levels = [_pct(e.get(k)) for k in LEVELS]
+        if e.get("synthetic"):
+            synth_rows.append([e["experiment_id"], e["targets"], str(e["n_targets"]), fmt(e.get("scale"), 1), *levels,
+                               _pct(e.get("unseen_completion"))])
+        else:
+            real_rows.append([e["experiment_id"], e.get("formats") or "–", str(e.get("n_flights", "–")),
+                              fmt(e.get("duration_s"), 0), _SOURCE.get(e["targets"], e["targets"]), str(e["n_targets"]),
+                              levels[0], levels[1], _pct(e.get("route_flown")), *levels[2:],
+                              _pct(e.get("unseen_completion"))])
     brows = []
     for e in belief_details.get("experiments", []):
         t = e.get("n_truth") or 0
@@ -50,11 +55,22 @@ def real_section(belief_details: dict, real_details: dict) -> tuple[list[Table],
                       _pct(e.get("forecast_error")),
                       *(_pct(e.get(f"truth_{c}_error")) if t else "no truth"
                         for c in ("observed", "prior", "forecast", "corrected"))])
-    tables = [Table("Real flights: success rates per experiment",
+    tables = [Table("Real flights (logs dropped into data/raw/flights/): success rates per experiment",
+                    ["experiment", "format", "vehicles", "duration [s]", "targets from", "N", "division",
+                     "route vs planned order", "route vs flown order", "motion", "completion",
+                     "unseen layout completed"], real_rows or [["none", "–", "0", "–", "–", "0"] + ["n/a"] * 6],
+                    note=f"{where}. Real experiments are reported apart from the synthetic ones. Targets from the "
+                         "manifest, from the log's own uploaded mission (MAVLink: its waypoints and their order), or "
+                         "detected from dwells; \"route vs planned order\" compares the planner's order with the "
+                         "pilots' (manifest) or the uploaded mission's, \"vs flown order\" with the order the vehicles "
+                         "actually visited the targets. n/a = the log lacks what the level needs (e.g. no allocation "
+                         "to compare the division with). reports/eval/real.json."),
+              Table("Synthetic pilot_sim experiments: success rates per experiment",
                     ["experiment", "targets", "N", "scale", "division", "route", "motion", "completion",
-                     "unseen layout completed"], rows,
-                    note=f"{where}; reports/eval/real.json (the `dvc metrics` row: reports/metrics/real.json); "
-                         "n/a = the log lacks what the level needs."),
+                     "unseen layout completed"], synth_rows or [["none", "–", "0", "–"] + ["n/a"] * 5],
+                    note="SYNTHETIC human-piloted flights (stage pilot_sim): the default input when no real log is "
+                         "dropped in; the pilots claim targets as they fly (a rule the planner does not use). The "
+                         "`dvc metrics` row (reports/metrics/real.json) pools every experiment."),
               Table("Belief correction per experiment: letter error rates",
                     ["experiment", "windows", "with truth", "prior vs observed", "forecast vs observed",
                      "observed vs truth", "prior vs truth", "forecast vs truth", "corrected vs truth"], brows,

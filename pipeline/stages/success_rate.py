@@ -2,7 +2,7 @@
 the mission-division, route, motion and completion levels; an unseen layout per experiment; local path
 prediction from the motion primitives (DESIGN §5.6).
 
-Reads  data/flights/{flights,exp_targets,pilot_plans}.parquet, data/flights/samples/ (partitioned),
+Reads  data/flights/{flights,exp_targets,pilot_plans,visits}.parquet, data/flights/samples/ (partitioned),
        data/eval/belief.parquet,
        reports/eval/belief.json (its headline letter errors go into the metrics row),
        models/gng/real.npz, models/worldmodel, data/scenarios/{missions,targets}.parquet (the model frame)
@@ -24,9 +24,11 @@ from pipeline.evaluation.path_prediction import letter_prototypes, path_scores, 
 from pipeline.evaluation.success import (
     completion_success,
     experiment_instance,
+    experiment_levels,
+    flown_routes,
     model_frame,
     pilot_routes,
-    plan_levels,
+    target_source,
     unseen_layout,
 )
 from pipeline.inference import Planner
@@ -50,6 +52,7 @@ def main() -> None:
     flights = read_table(io.dep("flights.parquet"), "flights").filter(pl.col("status") == "ok")
     exp_targets = read_table(io.dep("exp_targets.parquet"), "exp_targets")
     pilots = read_table(io.dep("pilot_plans.parquet"), "pilot_plans")
+    visits = read_table(io.dep("visits.parquet"), "visits")
     belief = read_table(io.dep("belief.parquet"), "belief")
     samples = read_table(io.dep("flights/samples"), "samples")
     missions = read_table(io.dep("missions.parquet"), "missions").filter(pl.col("split") == "train")
@@ -66,8 +69,9 @@ def main() -> None:
         row["motion"] = float((b["forecast"] == b["observed"]).mean()) if b.height else None
         tg = e.filter(pl.col("target_id") > 0)
         ids = sorted(plan["target_id"].unique().to_list()) if plan.height else sorted(tg["target_id"].to_list())
-        row.update(targets=("manifest" if (tg["source"] == "manifest").any() else "dwell") if tg.height else "none",
-                   pilot_allocation=plan.height > 0, n_targets=len(ids))
+        row.update(targets=target_source(tg), pilot_allocation=plan.height > 0, n_targets=len(ids),
+                   formats=",".join(sorted(set(ef["format"].drop_nulls().to_list()))),
+                   duration_s=float(ef["duration_s"].max()) if ef["duration_s"].drop_nulls().len() else None)
         depot = _depot(e, ef, samples)
         if not ids or depot is None:
             rows.append({**row, **{k: None for k in ("division", "route", "completion")}})
@@ -75,13 +79,15 @@ def main() -> None:
         xy = tg.filter(pl.col("target_id").is_in(ids)).sort("target_id").select("x", "y").to_numpy()
         inst, scale = experiment_instance(depot, xy, row["n_flights"], frame, cfg, mission_id=i, name=exp)
         d = planner.plan(inst)
-        levels = plan_levels(d.routes, pilot_routes(plan, ids), len(ids)) if plan.height else {}
+        levels = experiment_levels(d.routes, pilot_routes(plan, ids) if plan.height else None,
+                                   flown_routes(visits.filter(pl.col("experiment_id") == exp), ids), len(ids))
         res = simulate(inst, planner, p.simulation, fc, np.random.default_rng(cfg.seed + i))
         moved = unseen_layout(inst, cfg)
         res_u = simulate(moved, planner, p.simulation, fc, np.random.default_rng(cfg.seed + 1000 + i))
         du = res_u.decision
         rows.append({**row, "scale": scale, "division": levels.get("division"), "route": levels.get("route"),
                      "division_ari": levels.get("division_ari"), "order_tau": levels.get("order_tau"),
+                     "route_flown": levels.get("route_flown"),
                      "completion": float(completion_success(res, inst.n_targets)),
                      "unseen_completion": float(completion_success(res_u, moved.n_targets)),
                      "delta_mission": d.delta["mission"], "unseen_delta_mission": du.delta["mission"],

@@ -245,21 +245,25 @@ def dropped_in(reproduced):
     (exp / "manifest.yaml").write_text(yaml.safe_dump({
         "origin": {"lat": W.ORIGIN[0], "lon": W.ORIGIN[1], "alt": W.ORIGIN[2]},
         "flights": [{"file": "dji_uav1.csv", "uav": 1}]}))
-    src = SHARED / "real/dji_air2s_airdata.csv"
-    real = src.is_file()
-    if real:
-        (repo / "data/raw/flights/air2s").mkdir(parents=True)
-        shutil.copy(src, repo / "data/raw/flights/air2s" / src.name)
+    real = all((SHARED / "real" / f).is_file() for f in REAL_DROPS.values())
+    if real:   # each real log nobody here wrote as its own experiment, without a manifest
+        for folder, f in REAL_DROPS.items():
+            (repo / "data/raw/flights" / folder).mkdir(parents=True)
+            shutil.copy(SHARED / "real" / f, repo / "data/raw/flights" / folder / Path(f).name)
     ran, elapsed = _drop_in(repo)
-    print(f"drop-in dvc repro (a synthetic experiment{' and the real DJI Air 2S log' if real else ''}): "
+    print(f"drop-in dvc repro (a synthetic experiment{' and the real DJI, MAVLink and mocap logs' if real else ''}): "
           f"{elapsed:.1f} s, stages {sorted(ran)}")
     return repo, ran, real
+
+
+REAL_DROPS = {"air2s": "dji_air2s_airdata.csv", "pixhawk": "mavlink/pixhawk_waypoint_mission.tlog",
+              "crazyflie": "mocap/crazyflie_mocap_pose.csv"}
 
 
 def test_dropping_a_flight_log_reruns_only_the_flight_side(dropped_in):
     repo, ran, real = dropped_in
     assert ran == FLIGHT_SIDE
-    n_exp = 4 + real
+    n_exp = 4 + 3 * real
     report = json.loads((repo / "reports/ingest.json").read_text())
     assert report["n_rejected"] == 0 and report["n_experiments"] == n_exp
     real_json = json.loads((repo / "reports/eval/real.json").read_text())
@@ -295,3 +299,30 @@ def test_a_real_dji_log_nobody_here_wrote_through_both_stages(dropped_in, shared
     assert row["n_truth"] == 0 and row["truth_corrected_error"] is None      # a real log has no ground truth
     paths = real_json["paths"]
     assert any(k.startswith("air2s") and math.isfinite(v["rmse"]) for k, v in paths.items())
+
+
+def test_a_real_mavlink_log_and_a_real_mocap_table_through_both_stages(dropped_in, shared_data):
+    """The tlog's experiment takes its targets and their order from the log's mission (2 waypoints); the Crazyflie
+    table is detected without a manifest; both appear in the report's real section with finite numbers and n/a
+    where due (one vehicle: nothing to divide; the mocap hop has no targets)."""
+    import math
+
+    repo, ran, real = dropped_in
+    assert real and ran == FLIGHT_SIDE
+    flights = {r["experiment_id"]: r for r in json.loads((repo / "reports/ingest.json").read_text())["files"]}
+    real_json = {e["experiment_id"]: e for e in json.loads((repo / "reports/eval/real.json").read_text())["experiments"]}
+    tl = next(e for k, e in real_json.items() if k.startswith("pixhawk"))
+    assert tl["formats"] == "tlog" and tl["targets"] == "mission" and tl["n_targets"] == 2 and tl["pilot_allocation"]
+    for key in ("route", "route_flown", "completion", "duration_s"):
+        assert tl[key] is not None and math.isfinite(tl[key]), key
+    cf = next(e for k, e in real_json.items() if k.startswith("crazyflie"))
+    assert cf["formats"] == "table" and cf["division"] is None and cf["route"] is None
+    assert any(k.startswith("crazyflie") for k in flights)
+    report = (repo / "reports/REPORT.md").read_text()
+    sec = report.split("## Real flights (logs dropped into data/raw/flights/)", 1)[1].split("\n## ", 1)[0]
+    assert "the log's mission" in sec and "| tlog |" in sec and "| table |" in sec and "n/a" in sec
+    rows = [ln for ln in sec.splitlines() if ln.startswith("| ")]
+    synthetic = [k for k, e in real_json.items() if e.get("synthetic")]
+    assert synthetic and rows                                       # synthetic experiments are reported apart:
+    assert not any(f"| {k} |" in ln for ln in rows for k in synthetic)   # none is a row of the real table
+    assert all(any(f"| {k} |" in ln for ln in rows) for k, e in real_json.items() if not e.get("synthetic"))

@@ -25,7 +25,7 @@ from tests.flightlogs import writers as W
 REAL = Path(__file__).resolve().parents[3] / "shared" / "data" / "real"
 MAX_SPEED = 150.0   # m/s: beyond any multirotor or small fixed-wing UAV the pipeline is for
 
-TEXT_FORMATS = ("airdata", "dji_csv", "euroc", "tum")
+TEXT_FORMATS = ("airdata", "dji_csv", "euroc", "tum", "table")
 
 
 def corpus(folder: Path) -> dict[str, Path]:
@@ -39,8 +39,13 @@ def corpus(folder: Path) -> dict[str, Path]:
         "tum": W.write_tum(folder / "traj.tum", t, pos, yaw),
         "mcap": W.write_mcap(folder / "pose.mcap", t, pos, yaw),
         "ulog": W.write_ulog(folder / "flight.ulg", t, pos, vel, yaw),
+        "tlog": W.write_tlog(folder / "flight.tlog", t, pos, vel, yaw, mission=W.square_mission(),
+                             current=[(0.0, 1), (5.0, 2), (10.0, 3)]),
+        "dataflash": W.write_dataflash(folder / "flight.bin", t, pos, vel, yaw, mission=W.square_mission()),
+        "table": W.write_pose_table(folder / "pose.csv", t, pos, yaw),
     }
-    for name in ("dji_air2s_airdata.csv", "ros2_nav2_turtlebot_odometry.mcap"):
+    for name in ("dji_air2s_airdata.csv", "ros2_nav2_turtlebot_odometry.mcap", "mavlink/pixhawk_waypoint_mission.tlog",
+                 "mocap/crazyflie_mocap_pose.csv"):
         if (REAL / name).is_file():
             seeds[f"real:{name}"] = REAL / name
     return seeds

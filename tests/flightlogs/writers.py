@@ -162,3 +162,107 @@ def write_ulog(path: Path, t, pos, vel, yaw, ref=(47.39, 8.54, 400.0)) -> Path:
         out += _msg(b"D", struct.pack("<H", 0) + payload)
     Path(path).write_bytes(bytes(out))
     return path
+
+
+# ---- MAVLink telemetry log (packets encoded by pymavlink, each after an 8-byte big-endian µs time) ---------
+def write_tlog(path: Path, t, pos, vel, yaw, origin=ORIGIN, t0: float = 1_700_000_000.0, n_nofix: int = 3,
+               mission: list | None = None, current: list | None = None, sysid: int = 1, v1: bool = False) -> Path:
+    """A tlog of one vehicle: HEARTBEAT (GUIDED, then AUTO after a third of the flight), GLOBAL_POSITION_INT and
+    ATTITUDE at every row of ``t`` (lat = lon = 0 for the first ``n_nofix`` rows), the ground station's
+    MISSION_ITEM_INT upload of ``mission`` [(seq, command, lat, lon, alt)] sent twice (a re-read) and
+    MISSION_CURRENT ``current`` [(t, seq)]."""
+    import os
+
+    import pymap3d
+
+    os.environ.setdefault("MAVLINK20", "1")
+    if v1:
+        from pymavlink.dialects.v10 import ardupilotmega as mav
+    else:
+        from pymavlink.dialects.v20 import ardupilotmega as mav
+    veh = mav.MAVLink(None, srcSystem=sysid, srcComponent=1)
+    gcs = mav.MAVLink(None, srcSystem=255, srcComponent=190)
+    recs: list[tuple[float, bytes]] = []
+    lat, lon, alt = pymap3d.enu2geodetic(pos[:, 0], pos[:, 1], pos[:, 2], *origin)
+    for k, item in enumerate((mission or []) * 2):
+        seq, cmd, la, lo, al = item
+        m = mav.MAVLink_mission_item_int_message(sysid, 1, seq, 3, cmd, 0, 1, 0, 0, 0, 0, int(round(la * 1e7)),
+                                                 int(round(lo * 1e7)), al)
+        recs.append((t0 - 5.0 + 0.01 * k, m.pack(gcs)))
+    for i, ti in enumerate(t):
+        ts = t0 + float(ti)
+        mode = 4 if ti < t[-1] / 3 else 3          # ArduCopter GUIDED, then AUTO
+        recs.append((ts, mav.MAVLink_heartbeat_message(2, 3, 81, mode, 4, 3).pack(veh)))
+        fix = i >= n_nofix
+        hdg = int(round((np.degrees(np.pi / 2 - yaw[i]) % 360.0) * 100))
+        recs.append((ts + 0.001, mav.MAVLink_global_position_int_message(
+            int(ti * 1000), int(round(lat[i] * 1e7)) if fix else 0, int(round(lon[i] * 1e7)) if fix else 0,
+            int(round(alt[i] * 1000)), int(round(pos[i, 2] * 1000)), int(round(vel[i, 1] * 100)),
+            int(round(vel[i, 0] * 100)), int(round(-vel[i, 2] * 100)), hdg).pack(veh)))
+        recs.append((ts + 0.002, mav.MAVLink_attitude_message(int(ti * 1000), 0.0, 0.0, float(np.pi / 2 - yaw[i]),
+                                                             0.0, 0.0, 0.0).pack(veh)))
+    for ts, seq in current or []:
+        recs.append((t0 + ts + 0.003, mav.MAVLink_mission_current_message(seq).pack(veh)))
+    recs.sort(key=lambda r: r[0])
+    Path(path).write_bytes(b"".join(struct.pack(">Q", int(round(ts * 1e6))) + b for ts, b in recs))
+    return path
+
+
+# ---- ArduPilot DataFlash log (written by hand in the documented format: FMT messages, then the data) --------
+_DF_FMT = {  # name: (id, struct format, DataFlash format letters, columns)
+    "POS": (200, "<QiifB", "QLLfB", "TimeUS,Lat,Lng,Alt,I"),
+    "GPS": (201, "<QBiiffff", "QBLLffff", "TimeUS,Status,Lat,Lng,Alt,Spd,GCrs,VZ"),
+    "ATT": (202, "<Qfff", "Qfff", "TimeUS,Roll,Pitch,Yaw"),
+    "MODE": (203, "<Q16s", "QN", "TimeUS,Mode"),
+    "CMD": (204, "<QHHHfffB", "QHHHfffB", "TimeUS,CTot,CNum,CId,Lat,Lng,Alt,Frame"),
+}
+
+
+def _df(mid: int, payload: bytes) -> bytes:
+    return b"\xa3\x95" + bytes([mid]) + payload
+
+
+def write_dataflash(path: Path, t, pos, vel, yaw, origin=ORIGIN, n_nofix: int = 3, mission: list | None = None) -> Path:
+    """A DataFlash log: FMT of FMT and of POS, GPS, ATT, MODE and CMD; then per row of ``t`` a GPS (status 1 for
+    the first ``n_nofix`` rows, else 3), a POS and an ATT message; MODE GUIDED then AUTO; ``mission`` as CMD."""
+    import pymap3d
+
+    out = bytearray(_df(128, struct.pack("<BB4s16s64s", 128, 89, b"FMT", b"BBnNZ", b"Type,Length,Name,Format,Columns")))
+    for name, (mid, sf, letters, cols) in _DF_FMT.items():
+        out += _df(128, struct.pack("<BB4s16s64s", mid, 3 + struct.calcsize(sf), name.encode(), letters.encode(),
+                                    cols.encode()))
+    lat, lon, alt = pymap3d.enu2geodetic(pos[:, 0], pos[:, 1], pos[:, 2], *origin)
+    for k, (seq, cmd, la, lo, al) in enumerate(mission or []):
+        out += _df(204, struct.pack("<QHHHfffB", 1000 + k, len(mission), seq, cmd, la, lo, al, 3))
+    out += _df(203, struct.pack("<Q16s", 500_000, b"GUIDED"))
+    for i, ti in enumerate(t):
+        us = int(1_000_000 + ti * 1e6)
+        if ti >= t[-1] / 3 and (i == 0 or t[i - 1] < t[-1] / 3):
+            out += _df(203, struct.pack("<Q16s", us, b"AUTO"))
+        fix = i >= n_nofix
+        spd = float(np.hypot(vel[i, 0], vel[i, 1]))
+        crs = float(np.degrees(np.arctan2(vel[i, 0], vel[i, 1])) % 360.0)
+        out += _df(201, struct.pack("<QBiiffff", us, 3 if fix else 1, int(round(lat[i] * 1e7)) if fix else 0,
+                                    int(round(lon[i] * 1e7)) if fix else 0, alt[i], spd, crs, -vel[i, 2]))
+        out += _df(200, struct.pack("<QiifB", us + 1, int(round(lat[i] * 1e7)) if fix else 0,
+                                    int(round(lon[i] * 1e7)) if fix else 0, alt[i], 0))
+        out += _df(202, struct.pack("<Qfff", us + 2, 0.0, 0.0, float(np.degrees(np.pi / 2 - yaw[i]) % 360.0)))
+    Path(path).write_bytes(bytes(out))
+    return path
+
+
+def square_mission(origin=ORIGIN, half: float = 15.0) -> list:
+    """A MAVLink mission about ``origin``: home, take-off, the four corners of a square, land."""
+    corners = [(half, half), (-half, half), (-half, -half), (half, -half)]
+    wps = [pymap3d.enu2geodetic(x, y, 10.0, *origin)[:2] for x, y in corners]
+    return [(0, 16, *origin), (1, 22, 0.0, 0.0, 10.0)] + [(2 + k, 16, la, lo, 10.0) for k, (la, lo) in
+                                                           enumerate(wps)] + [(6, 21, 0.0, 0.0, 0.0)]
+
+
+def write_pose_table(path: Path, t, pos, yaw, t0: float = 1_700_000_000.0) -> Path:
+    """A lab pose table: ``t,x,y,z,qx,qy,qz,qw`` (Unix seconds, metres, a unit quaternion), comma separated."""
+    w, qx, qy, qz = quat_from_yaw(yaw)
+    rows = [f"{t0 + ti:.4f},{p[0]:.5f},{p[1]:.5f},{p[2]:.5f},{a:.6f},{b:.6f},{c:.6f},{d:.6f}"
+            for ti, p, a, b, c, d in zip(t, pos, qx, qy, qz, w)]
+    Path(path).write_text("t,x,y,z,qx,qy,qz,qw\n" + "\n".join(rows) + "\n")
+    return path
