@@ -131,12 +131,12 @@ def plan_levels(planned: list[list[int]], pilots: list[list[int]], n_targets: in
 
 
 def experiment_levels(planned: list[list[int]], pilots: list[list[int]] | None,
-                      flown: list[list[int]] | None, n_targets: int) -> dict:
+                      flown: list[list[int]] | None, n_targets: int, n_vehicles: int) -> dict:
     """One experiment's division and route levels (DESIGN §5.6). ``route`` compares the planned order with the
     pilots' planned one (a manifest's or the log's uploaded mission), ``route_flown`` with the order the vehicles
     actually flew (first visits). The division compares the planner's allocation with the pilots' when there is
-    one, else with which vehicle visited which target (a multi-vehicle experiment without a pilot plan). A level
-    the experiment lacks the data for is None (n/a)."""
+    one, else with which vehicle visited which target (a multi-vehicle experiment without a pilot plan); with one
+    vehicle there is nothing to divide. A level the experiment lacks the data for is None (n/a)."""
     out: dict = {}
     if pilots:
         out.update(plan_levels(planned, pilots, n_targets))
@@ -145,6 +145,8 @@ def experiment_levels(planned: list[list[int]], pilots: list[list[int]] | None,
         out["route_flown"] = fl["route"]
         if not pilots:
             out.update(division=fl["division"], division_ari=fl["division_ari"])
+    if n_vehicles < 2:
+        out.update(division=None, division_ari=None)
     return out
 
 

@@ -80,7 +80,8 @@ def main() -> None:
         inst, scale = experiment_instance(depot, xy, row["n_flights"], frame, cfg, mission_id=i, name=exp)
         d = planner.plan(inst)
         levels = experiment_levels(d.routes, pilot_routes(plan, ids) if plan.height else None,
-                                   flown_routes(visits.filter(pl.col("experiment_id") == exp), ids), len(ids))
+                                   flown_routes(visits.filter(pl.col("experiment_id") == exp), ids), len(ids),
+                                   row["n_flights"])
         res = simulate(inst, planner, p.simulation, fc, np.random.default_rng(cfg.seed + i))
         moved = unseen_layout(inst, cfg)
         res_u = simulate(moved, planner, p.simulation, fc, np.random.default_rng(cfg.seed + 1000 + i))

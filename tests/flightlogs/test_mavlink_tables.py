@@ -332,9 +332,11 @@ def test_a_wide_multi_vehicle_experiment_is_one_experiment_divided_by_who_visite
     order = sorted(ids.values())
     flown = flown_routes(v, order)
     assert flown == [who[1], who[2], who[3]]                      # UAV k visited its own two targets, in order
-    right = experiment_levels([[1, 2], [3, 4], [5, 6]], None, flown, 6)
+    right = experiment_levels([[1, 2], [3, 4], [5, 6]], None, flown, 6, 3)
     assert right["division"] == 1.0 and right["route_flown"] == 1.0 and "route" not in right
-    wrong = experiment_levels([[1, 3], [2, 4], [5, 6]], None, flown, 6)   # two targets on the wrong vehicle
+    wrong = experiment_levels([[1, 3], [2, 4], [5, 6]], None, flown, 6, 3)   # two targets on the wrong vehicle
     assert wrong["division"] == pytest.approx(4 / 6)
-    with_pilots = experiment_levels([[1, 3], [2, 4], [5, 6]], [[1, 3], [2, 4], [5, 6]], flown, 6)
+    with_pilots = experiment_levels([[1, 3], [2, 4], [5, 6]], [[1, 3], [2, 4], [5, 6]], flown, 6, 3)
     assert with_pilots["division"] == 1.0 and with_pilots["route"] == 1.0   # a pilot plan, when given, is the reference
+    alone = experiment_levels([[1, 2, 3]], [[1, 2, 3]], [[1, 2, 3]], 3, 1)
+    assert alone["division"] is None and alone["route"] == 1.0           # one vehicle: nothing to divide
