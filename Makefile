@@ -20,8 +20,9 @@ $(STAMP): pyproject.toml constraints.txt
 repro: $(STAMP)
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/dvc repro
 
-## the test suite (unit + e2e on the smoke profile)
+## the linter, then the test suite (unit + e2e on the smoke profile)
 test: $(STAMP)
+	$(BIN)/ruff check .
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python -m pytest
 
 ## the whole graph on the smoke profile, in a throw-away copy ($(SMOKEDIR)/) of the repository

@@ -30,6 +30,7 @@ stages:
     - pipeline/control/field.py
     - pipeline/errors.py
     - pipeline/expert
+    - pipeline/geometry.py
     - pipeline/io.py
     - pipeline/parallel.py
     - pipeline/params.py
@@ -42,6 +43,7 @@ stages:
     - pipeline/stages/expert.py
     params:
     - expert
+    - vehicle
     outs:
     - data/demos/plans
     - data/demos/trajectories
@@ -53,19 +55,7 @@ stages:
     - pipeline/__init__.py
     - pipeline/config.py
     - pipeline/errors.py
-    - pipeline/flightlogs/__init__.py
-    - pipeline/flightlogs/_resample.py
-    - pipeline/flightlogs/binlogs.py
-    - pipeline/flightlogs/blocks.py
-    - pipeline/flightlogs/canon.py
-    - pipeline/flightlogs/config.py
-    - pipeline/flightlogs/core.py
-    - pipeline/flightlogs/csvlogs.py
-    - pipeline/flightlogs/detect.py
-    - pipeline/flightlogs/mavlogs.py
-    - pipeline/flightlogs/pilot_sim.py
-    - pipeline/flightlogs/readers.py
-    - pipeline/flightlogs/tables.py
+    - pipeline/flightlogs
     - pipeline/io.py
     - pipeline/params.py
     - pipeline/schemas.py
@@ -85,23 +75,7 @@ stages:
     - pipeline/__init__.py
     - pipeline/config.py
     - pipeline/errors.py
-    - pipeline/flightlogs/__init__.py
-    - pipeline/flightlogs/_resample.py
-    - pipeline/flightlogs/binlogs.py
-    - pipeline/flightlogs/blocks.py
-    - pipeline/flightlogs/canon.py
-    - pipeline/flightlogs/config.py
-    - pipeline/flightlogs/core.py
-    - pipeline/flightlogs/csvlogs.py
-    - pipeline/flightlogs/detect.py
-    - pipeline/flightlogs/ingest.py
-    - pipeline/flightlogs/ingest_cache.py
-    - pipeline/flightlogs/manifest.py
-    - pipeline/flightlogs/mavlogs.py
-    - pipeline/flightlogs/readers.py
-    - pipeline/flightlogs/tables.py
-    - pipeline/flightlogs/visits.py
-    - pipeline/flightlogs/writer.py
+    - pipeline/flightlogs
     - pipeline/io.py
     - pipeline/params.py
     - pipeline/schemas.py
@@ -130,15 +104,11 @@ stages:
     - pipeline/control/__init__.py
     - pipeline/control/field.py
     - pipeline/errors.py
-    - pipeline/expert/__init__.py
-    - pipeline/expert/config.py
-    - pipeline/expert/ga.py
-    - pipeline/expert/localsearch.py
-    - pipeline/expert/objective.py
-    - pipeline/expert/planner.py
-    - pipeline/expert/rf.py
+    - pipeline/expert
+    - pipeline/geometry.py
     - pipeline/io.py
     - pipeline/params.py
+    - pipeline/reduce.py
     - pipeline/scenarios.py
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
@@ -170,24 +140,17 @@ stages:
     - pipeline/control/__init__.py
     - pipeline/control/field.py
     - pipeline/errors.py
-    - pipeline/expert/__init__.py
-    - pipeline/expert/config.py
-    - pipeline/expert/ga.py
-    - pipeline/expert/localsearch.py
-    - pipeline/expert/objective.py
-    - pipeline/expert/planner.py
-    - pipeline/expert/rf.py
+    - pipeline/expert
+    - pipeline/geometry.py
     - pipeline/io.py
     - pipeline/params.py
+    - pipeline/reduce.py
     - pipeline/scenarios.py
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
     - pipeline/stages/gng.py
-    - pipeline/symbols/__init__.py
-    - pipeline/symbols/_gng_kernels.py
-    - pipeline/symbols/features.py
-    - pipeline/symbols/gng.py
+    - pipeline/symbols
     params:
     - gng.max_nodes
     - gng.lam
@@ -219,15 +182,11 @@ stages:
     - pipeline/control/__init__.py
     - pipeline/control/field.py
     - pipeline/errors.py
-    - pipeline/expert/__init__.py
-    - pipeline/expert/config.py
-    - pipeline/expert/ga.py
-    - pipeline/expert/localsearch.py
-    - pipeline/expert/objective.py
-    - pipeline/expert/planner.py
-    - pipeline/expert/rf.py
+    - pipeline/expert
+    - pipeline/geometry.py
     - pipeline/io.py
     - pipeline/params.py
+    - pipeline/reduce.py
     - pipeline/scenarios.py
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
@@ -250,24 +209,17 @@ stages:
     - pipeline/control/__init__.py
     - pipeline/control/field.py
     - pipeline/errors.py
-    - pipeline/expert/__init__.py
-    - pipeline/expert/config.py
-    - pipeline/expert/ga.py
-    - pipeline/expert/localsearch.py
-    - pipeline/expert/objective.py
-    - pipeline/expert/planner.py
-    - pipeline/expert/rf.py
+    - pipeline/expert
+    - pipeline/geometry.py
     - pipeline/io.py
     - pipeline/params.py
+    - pipeline/reduce.py
     - pipeline/scenarios.py
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
     - pipeline/stages/gng.py
-    - pipeline/symbols/__init__.py
-    - pipeline/symbols/_gng_kernels.py
-    - pipeline/symbols/features.py
-    - pipeline/symbols/gng.py
+    - pipeline/symbols
     params:
     - gng.max_nodes_real
     - gng.lam
@@ -298,30 +250,17 @@ stages:
     - pipeline/__init__.py
     - pipeline/batches.py
     - pipeline/config.py
-    - pipeline/control/__init__.py
-    - pipeline/control/field.py
     - pipeline/errors.py
-    - pipeline/expert/__init__.py
-    - pipeline/expert/config.py
-    - pipeline/expert/ga.py
-    - pipeline/expert/localsearch.py
-    - pipeline/expert/objective.py
-    - pipeline/expert/planner.py
-    - pipeline/expert/rf.py
     - pipeline/io.py
     - pipeline/params.py
+    - pipeline/reduce.py
     - pipeline/reports/figures.py
     - pipeline/scenarios.py
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
     - pipeline/stages/worldmodel.py
-    - pipeline/symbols/__init__.py
-    - pipeline/symbols/features.py
-    - pipeline/symbols/mission.py
-    - pipeline/symbols/motion.py
-    - pipeline/symbols/route.py
-    - pipeline/symbols/spatial.py
+    - pipeline/symbols
     - pipeline/worldmodel
     params:
     - worldmodel
@@ -344,55 +283,29 @@ stages:
     - data/symbols/segments_sim.parquet
     - models/worldmodel
     - pipeline/__init__.py
-    - pipeline/baselines/__init__.py
-    - pipeline/baselines/common.py
-    - pipeline/baselines/qlearning.py
+    - pipeline/baselines
     - pipeline/batches.py
     - pipeline/config.py
-    - pipeline/control/__init__.py
-    - pipeline/control/context.py
-    - pipeline/control/field.py
-    - pipeline/control/filters.py
+    - pipeline/control
     - pipeline/errors.py
-    - pipeline/expert/__init__.py
-    - pipeline/expert/config.py
-    - pipeline/expert/ga.py
-    - pipeline/expert/localsearch.py
-    - pipeline/expert/objective.py
-    - pipeline/expert/planner.py
-    - pipeline/expert/rf.py
-    - pipeline/inference/__init__.py
-    - pipeline/inference/belief.py
-    - pipeline/inference/config.py
-    - pipeline/inference/lexicon.py
-    - pipeline/inference/mission.py
-    - pipeline/inference/motion.py
-    - pipeline/inference/planner.py
-    - pipeline/inference/route.py
-    - pipeline/inference/scene.py
-    - pipeline/inference/tours.py
+    - pipeline/expert
+    - pipeline/geometry.py
+    - pipeline/inference
     - pipeline/io.py
     - pipeline/params.py
+    - pipeline/reduce.py
     - pipeline/scenarios.py
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
     - pipeline/stages/qlearning.py
-    - pipeline/symbols/__init__.py
-    - pipeline/symbols/features.py
-    - pipeline/symbols/mission.py
-    - pipeline/symbols/motion.py
-    - pipeline/symbols/route.py
-    - pipeline/symbols/spatial.py
-    - pipeline/worldmodel/__init__.py
-    - pipeline/worldmodel/config.py
-    - pipeline/worldmodel/demos.py
-    - pipeline/worldmodel/metrics.py
-    - pipeline/worldmodel/model.py
+    - pipeline/symbols
+    - pipeline/worldmodel
     params:
     - qlearning
     - expert
     - worldmodel
+    - vehicle
     outs:
     - models/qlearning/qtable.npz
     - reports/qlearning.json
@@ -411,36 +324,27 @@ stages:
     - pipeline/config.py
     - pipeline/control
     - pipeline/errors.py
-    - pipeline/evaluation/__init__.py
-    - pipeline/evaluation/metrics.py
-    - pipeline/evaluation/simulated.py
-    - pipeline/evaluation/summary.py
+    - pipeline/evaluation
     - pipeline/expert
+    - pipeline/geometry.py
     - pipeline/inference
     - pipeline/io.py
     - pipeline/parallel.py
     - pipeline/params.py
+    - pipeline/reduce.py
     - pipeline/scenarios.py
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
     - pipeline/stages/evaluate_sim.py
-    - pipeline/symbols/__init__.py
-    - pipeline/symbols/features.py
-    - pipeline/symbols/mission.py
-    - pipeline/symbols/motion.py
-    - pipeline/symbols/route.py
-    - pipeline/symbols/spatial.py
-    - pipeline/worldmodel/__init__.py
-    - pipeline/worldmodel/config.py
-    - pipeline/worldmodel/demos.py
-    - pipeline/worldmodel/metrics.py
-    - pipeline/worldmodel/model.py
+    - pipeline/symbols
+    - pipeline/worldmodel
     params:
     - evaluate_sim
     - planner
     - simulation
     - expert
+    - vehicle
     outs:
     - data/eval/sim_runs.parquet
     - data/eval/sim_flights.parquet
@@ -483,30 +387,21 @@ stages:
     - models/worldmodel
     - models/qlearning/qtable.npz
     - pipeline/__init__.py
-    - pipeline/baselines/__init__.py
-    - pipeline/baselines/common.py
-    - pipeline/baselines/qlearning.py
+    - pipeline/baselines
     - pipeline/batches.py
     - pipeline/config.py
-    - pipeline/control/__init__.py
-    - pipeline/control/context.py
-    - pipeline/control/field.py
-    - pipeline/control/filters.py
+    - pipeline/control
     - pipeline/errors.py
     - pipeline/evaluation/__init__.py
     - pipeline/evaluation/ablations.py
     - pipeline/evaluation/metrics.py
-    - pipeline/expert/__init__.py
-    - pipeline/expert/config.py
-    - pipeline/expert/ga.py
-    - pipeline/expert/localsearch.py
-    - pipeline/expert/objective.py
-    - pipeline/expert/planner.py
-    - pipeline/expert/rf.py
+    - pipeline/expert
+    - pipeline/geometry.py
     - pipeline/inference
     - pipeline/io.py
     - pipeline/parallel.py
     - pipeline/params.py
+    - pipeline/reduce.py
     - pipeline/reports/ablation_figures.py
     - pipeline/reports/common.py
     - pipeline/scenarios.py
@@ -514,22 +409,14 @@ stages:
     - pipeline/stages/__init__.py
     - pipeline/stages/ablations.py
     - pipeline/stages/common.py
-    - pipeline/symbols/__init__.py
-    - pipeline/symbols/features.py
-    - pipeline/symbols/mission.py
-    - pipeline/symbols/motion.py
-    - pipeline/symbols/route.py
-    - pipeline/symbols/spatial.py
-    - pipeline/worldmodel/__init__.py
-    - pipeline/worldmodel/config.py
-    - pipeline/worldmodel/demos.py
-    - pipeline/worldmodel/metrics.py
-    - pipeline/worldmodel/model.py
+    - pipeline/symbols
+    - pipeline/worldmodel
     params:
     - ablations
     - planner
     - expert
     - worldmodel
+    - vehicle
     outs:
     - models/worldmodel_curve
     - data/eval/ablations.parquet
@@ -553,15 +440,11 @@ stages:
     - pipeline/evaluation/__init__.py
     - pipeline/evaluation/belief_correction.py
     - pipeline/evaluation/path_prediction.py
-    - pipeline/expert/__init__.py
-    - pipeline/expert/config.py
-    - pipeline/expert/ga.py
-    - pipeline/expert/localsearch.py
-    - pipeline/expert/objective.py
-    - pipeline/expert/planner.py
-    - pipeline/expert/rf.py
+    - pipeline/expert
+    - pipeline/geometry.py
     - pipeline/io.py
     - pipeline/params.py
+    - pipeline/reduce.py
     - pipeline/reports/common.py
     - pipeline/reports/real_figures.py
     - pipeline/scenarios.py
@@ -569,10 +452,7 @@ stages:
     - pipeline/stages/__init__.py
     - pipeline/stages/belief_correction.py
     - pipeline/stages/common.py
-    - pipeline/symbols/__init__.py
-    - pipeline/symbols/_gng_kernels.py
-    - pipeline/symbols/features.py
-    - pipeline/symbols/gng.py
+    - pipeline/symbols
     params:
     - belief_correction
     - features.real_window_s
@@ -603,20 +483,13 @@ stages:
     - pipeline/config.py
     - pipeline/control
     - pipeline/errors.py
-    - pipeline/evaluation/__init__.py
-    - pipeline/evaluation/metrics.py
-    - pipeline/evaluation/path_prediction.py
-    - pipeline/evaluation/success.py
-    - pipeline/expert/__init__.py
-    - pipeline/expert/config.py
-    - pipeline/expert/ga.py
-    - pipeline/expert/localsearch.py
-    - pipeline/expert/objective.py
-    - pipeline/expert/planner.py
-    - pipeline/expert/rf.py
+    - pipeline/evaluation
+    - pipeline/expert
+    - pipeline/geometry.py
     - pipeline/inference
     - pipeline/io.py
     - pipeline/params.py
+    - pipeline/reduce.py
     - pipeline/reports/common.py
     - pipeline/reports/real_figures.py
     - pipeline/scenarios.py
@@ -624,23 +497,14 @@ stages:
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
     - pipeline/stages/success_rate.py
-    - pipeline/symbols/__init__.py
-    - pipeline/symbols/_gng_kernels.py
-    - pipeline/symbols/features.py
-    - pipeline/symbols/gng.py
-    - pipeline/symbols/mission.py
-    - pipeline/symbols/motion.py
-    - pipeline/symbols/route.py
-    - pipeline/symbols/spatial.py
-    - pipeline/worldmodel/__init__.py
-    - pipeline/worldmodel/config.py
-    - pipeline/worldmodel/demos.py
-    - pipeline/worldmodel/metrics.py
-    - pipeline/worldmodel/model.py
+    - pipeline/symbols
+    - pipeline/worldmodel
     params:
     - success_rate
     - planner
     - simulation
+    - expert
+    - vehicle
     outs:
     - data/eval/success.parquet
     - reports/eval/real.json
@@ -690,55 +554,32 @@ stages:
     - reports/figures/fig24_path_prediction.png
     - reports/figures/fig25_success_rates.png
     - pipeline/__init__.py
-    - pipeline/baselines/__init__.py
-    - pipeline/baselines/common.py
-    - pipeline/baselines/insertion.py
-    - pipeline/baselines/qlearning.py
-    - pipeline/baselines/solvers.py
+    - pipeline/baselines
     - pipeline/batches.py
     - pipeline/config.py
-    - pipeline/control/__init__.py
-    - pipeline/control/context.py
-    - pipeline/control/field.py
-    - pipeline/control/filters.py
-    - pipeline/control/simulator.py
+    - pipeline/control
     - pipeline/errors.py
-    - pipeline/evaluation/__init__.py
-    - pipeline/evaluation/metrics.py
-    - pipeline/evaluation/simulated.py
-    - pipeline/evaluation/summary.py
-    - pipeline/expert/__init__.py
-    - pipeline/expert/config.py
-    - pipeline/expert/demonstrations.py
-    - pipeline/expert/ga.py
-    - pipeline/expert/localsearch.py
-    - pipeline/expert/objective.py
-    - pipeline/expert/planner.py
-    - pipeline/expert/rf.py
+    - pipeline/evaluation
+    - pipeline/expert
+    - pipeline/geometry.py
     - pipeline/inference
     - pipeline/io.py
     - pipeline/parallel.py
     - pipeline/params.py
+    - pipeline/reduce.py
     - pipeline/reports
     - pipeline/scenarios.py
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
     - pipeline/stages/report.py
-    - pipeline/symbols/__init__.py
-    - pipeline/symbols/features.py
-    - pipeline/symbols/mission.py
-    - pipeline/symbols/motion.py
-    - pipeline/symbols/route.py
-    - pipeline/symbols/spatial.py
-    - pipeline/worldmodel/__init__.py
-    - pipeline/worldmodel/config.py
-    - pipeline/worldmodel/demos.py
-    - pipeline/worldmodel/metrics.py
-    - pipeline/worldmodel/model.py
+    - pipeline/symbols
+    - pipeline/worldmodel
     params:
     - evaluate_sim
     - planner
+    - expert
+    - vehicle
     outs:
     - reports/figures/fig02_ga_rf_solution.png
     - reports/figures/fig04_abnormality.png

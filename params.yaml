@@ -2,6 +2,12 @@
 # Every key is required and validated (pipeline/config.py); an unknown or ill-typed key is an error.
 # Smoke profile: params-smoke.yaml holds overrides merged onto this file (see `make smoke`).
 
+vehicle:                 # the UAV, declared once: the expert's RF flights, the planner's workload, the closed loop
+  service_s: 8.0         # hover time at each target [s]: workload W = L + v*service*n, and the hover of every simulator
+  a_max: 4.0             # acceleration limit [m/s^2]
+  wp_radius: 3.0         # a waypoint is reached within this radius [m]
+  t_max_factor: 3.0      # a UAV not done after this multiple of its nominal flight time is flagged
+
 scenarios:
   n_train: 5000          # training missions = expert demonstrations (paper: M = 5000)
   n_test: 1000           # test missions, independent seed
@@ -43,7 +49,6 @@ expert:
     n_uavs: null         # fleet override (null = the mission's n_uavs)
     mu_bal: 0.15         # weight of the workload balance term sum_q W_q^2 / l_ref, W_q = L_q + v*service*n_q
     l_ref: 1000.0        # reference length of the balance term [m]
-    service_s: 8.0       # hover time at each target [s]: workload W = L + v*service*n, and hover in RF
     mu_launch: 100.0     # cost of launching one more UAV [m]
     mu_obs: 10.0         # weight of leg length inside inflated obstacles
     mu_uav: 50.0         # weight of J_uav (squared separation intrusion over ordered pairs, integrated over time)
@@ -68,10 +73,7 @@ expert:
     d0_uav: 40.0         # UAV influence distance beyond d_min [m]
     k_tan: 0.6           # tangential (right-hand rule) share of the repulsive push
     v_max_factor: 1.2    # speed limit = factor x cruise speed
-    a_max: 4.0           # acceleration limit [m/s^2]
-    wp_radius: 3.0       # waypoint reached within this radius [m]
     depot_radius: 30.0   # no UAV-UAV repulsion within this radius of the depot (staggered pad) [m]
-    t_max_factor: 3.0    # UAV flagged if not done within factor x nominal flight time
     t_horizon: 6.0       # predictive (collision-cone) avoidance horizon [s]
     k_pred: 1.0          # predictive side-step speed, multiple of the cruise speed
     d_buffer: 15.0       # predictive avoidance keeps this buffer beyond d_min / d_min_obs [m]
@@ -185,11 +187,10 @@ planner:                 # online active-inference planner (pipeline.inference, 
     rotations: true            # also rotate every phrase/cover allocation by whole sectors
     n_sweeps: 8                # angular sweep partitions (equal target counts) with different start angles
     w_dist: 1.0                # ω_d: weight of the tour length J_dist [per m]
-    w_bal: 0.15                # ω_b: weight of the workload term J_bal = W²/l_ref (= expert mu_bal)
-    w_safe: 10.0               # ω_s: weight of J_safe = tour length inside inflated obstacles (= expert mu_obs)
-    w_launch: 100.0            # cost of each UAV flown in the tie-break cost (= expert mu_launch) [m]
-    l_ref: 1000.0              # reference length of J_bal [m] (= expert l_ref)
-    service_s: 8.0             # hover time per target in the workload W = L + v·service·n [s]
+    w_bal: null                # ω_b: weight of the workload term J_bal = W²/l_ref (null: expert.planner.mu_bal)
+    w_safe: null               # ω_s: weight of J_safe = tour length inside inflated obstacles (null: expert.planner.mu_obs)
+    w_launch: null             # cost of each UAV flown in the tie-break cost [m] (null: expert.planner.mu_launch)
+    l_ref: null                # reference length of J_bal [m] (null: expert.planner.l_ref)
   route:
     beta: 3.0                  # likelihood precision β_Rte
     kappa: 20.0                # weight κ of the relative cost excess in J_Rte (calibrated on training missions)
@@ -199,7 +200,7 @@ planner:                 # online active-inference planner (pipeline.inference, 
     generic: true              # also score the nearest-neighbour and angular-sweep (cw, ccw) orders
     polish: true               # 2-opt polish of the chosen order, one more candidate flown only if the rule prefers it (an ablation)
     w_len: 1.0                 # ω_L: weight of the route length [per m]
-    w_obs: 10.0                # route length inside obstacles inflated by d_min_obs counts (1 + w_obs) times (= expert mu_obs)
+    w_obs: null                # route length inside obstacles inflated by d_min_obs counts (1 + w_obs) times (null: expert.planner.mu_obs)
     w_turn: 20.0               # ω_T: weight of J_turn = Σ|heading change| at targets [m per rad]
     w_cross: 100.0             # ω_C: weight of J_cross = crossings (self and with other UAVs) [m each]
     cost_reference: instance   # ĉ: the expert's typical cost scaled so the cheapest candidate is typical (instance), or unscaled (expert)
@@ -237,10 +238,6 @@ planner:                 # online active-inference planner (pipeline.inference, 
 simulation:              # closed-loop swarm simulator (pipeline.control.simulator)
   dt: 0.25                     # simulation and control step [s]
   process_noise: 0.3           # std of the white acceleration noise on the true velocity [m/s²]
-  a_max: 4.0                   # acceleration limit of the true UAV [m/s²]
-  service_s: 8.0               # hover time at each target [s]
-  wp_radius: 3.0               # a waypoint is reached when the estimate is within this radius [m]
-  t_max_factor: 3.0            # a UAV not done after this multiple of its nominal time is flagged
   fallback: rf                 # control without a motion level: the expert's field (rf) or straight pursuit
   record: true                 # keep the per-tick log
 

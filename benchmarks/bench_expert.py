@@ -88,7 +88,8 @@ def part_b(budget: float = 10.0) -> None:
         gaps.append(gap)
         feasible.append(pub >= lb)
         wins.append(ga < ort - 1e-6 * ort)
-        note = " (published value is BELOW the trivial lower bound 2*max d(depot,i): not comparable)" if pub < lb else ""
+        note = (" (published value is BELOW the trivial lower bound 2*max d(depot,i): not comparable)"
+                if pub < lb else "")
         print(f"  {name} m={m}: published {pub:8.2f}  lower bound {lb:8.2f}  GA {ga:8.2f} ({plan.solve_s:.1f} s)  "
               f"OR-Tools {ort:8.2f} ({t_ort:.1f} s)  gap to published {gap:+6.2f} %  gap to LB "
               f"{100 * (ga / lb - 1):+6.2f} %  GA better than OR-Tools: {wins[-1]} "

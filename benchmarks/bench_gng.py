@@ -54,8 +54,8 @@ def real_log_features(folder: Path, rows: int, rng: np.random.Generator) -> tupl
     """v, v_z, psi_dot windows of every real log in ``folder`` (``read_log`` + ``flight_features``)."""
     import polars as pl
 
-    from pipeline.config import load_params
     from pipeline.flightlogs import read_log
+    from pipeline.params import load_params
     from pipeline.symbols.features import flight_features
 
     logs = sorted(p for p in folder.glob("*") if p.suffix.lower() in (".csv", ".mcap")) if folder.is_dir() else []
@@ -141,13 +141,13 @@ def main(argv=None) -> int:
         std[~(std > 0)] = 1.0
         X = np.ascontiguousarray((X - X.mean(axis=0)) / std)
 
-        def gng(**over):
+        def gng(X=X, **over):
             kw = dict(max_nodes=args.nodes, lam=cfg.lam, eps_b=cfg.eps_b, eps_n=cfg.eps_n, a_max=cfg.a_max,
                       alpha=cfg.alpha, d=cfg.d, passes=cfg.passes, max_epochs=cfg.max_epochs, tol=cfg.tol,
                       anneal=cfg.anneal, refine=cfg.refine, utility_moves=cfg.utility_moves, random_state=args.seed)
             return GrowingNeuralGas(**{**kw, **over}).fit(X)
 
-        def kmeans():
+        def kmeans(X=X):
             return KMeans(n_clusters=args.nodes, random_state=args.seed).fit(X)
 
         t_gng = t_km = np.inf

@@ -7,7 +7,8 @@ in time so the stamps keep increasing. Each pipeline runs in a fresh process:
     whole flight in memory) and the samples written with ``SamplesWriter``;
   * ingest stage: ``run_ingest``, the function ``dvc repro ingest`` runs, on a folder holding the file as a
     single-UAV experiment (reads, canonicalises, hashes the file, detects dwells, writes the five tables); its
-    per-flight path (``write_flight``: ``read_log_into`` straight into ``SamplesWriter``) is also what ``flyinf ingest`` runs;
+    per-flight path (``write_flight``: ``read_log_into`` straight into ``SamplesWriter``) is also what ``flyinf ingest``
+    runs;
   * pandas: ``pandas.read_csv(usecols=...)`` of the same columns + unit conversion + the same pymap3d ENU
     conversion + ``DataFrame.to_parquet`` (no resampling, no validity, no dwells: strictly less work).
   * polars scan: polars' lazy CSV scan of those columns alone -- the parse ceiling of this machine and file.

@@ -98,7 +98,7 @@ def main() -> int:
     variants = {"default (route 2-opt polish on)": base,
                 "ablation: no 2-opt polish": R(base, route=R(base.route, polish=False)),
                 "ablation: Δ + surprise (rule=free_energy)": R(base, rule="free_energy")}
-    planners = {k: Planner(wm, v) for k, v in variants.items()}
+    planners = {k: Planner(wm, v, ecfg) for k, v in variants.items()}
     P = planners["default (route 2-opt polish on)"]
     for p in planners.values():
         p.plan(ms[0])

@@ -8,8 +8,8 @@ nulls), so what they return equals slices of ``read_table(path, name)``.
 """
 from __future__ import annotations
 
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Iterator, Sequence
 
 import numpy as np
 import polars as pl
@@ -18,6 +18,7 @@ import pyarrow.parquet as pq
 
 from pipeline.errors import SchemaError
 from pipeline.io import PARQUET_OPTIONS, atomic_path, scan_table, table_parts
+from pipeline.reduce import group_reduce
 from pipeline.schemas import schema, validate
 
 __all__ = ["key_batches", "row_batches", "n_rows", "TableWriter", "GroupSpill", "BATCH_ROWS"]
@@ -151,7 +152,7 @@ class TableWriter:
 
 class GroupSpill:
     """Per-group mean / std / count of float columns over more rows than memory holds, bit for bit as
-    :func:`pipeline.symbols.features.group_reduce` over the whole table gives them.
+    :func:`pipeline.reduce.group_reduce` over the whole table gives them.
 
     :meth:`add` appends each group's non-null values of each column, in row order, to a temporary file per
     (group, column); :meth:`reduce` reads one group's values at a time and reduces them with ``group_reduce``
@@ -175,8 +176,6 @@ class GroupSpill:
 
     def reduce(self) -> pl.DataFrame:
         """``key, stat, n, mean, std`` (population std), a row per group and column that has values."""
-        from pipeline.symbols.features import group_reduce
-
         rows = []
         for k, stem in self._keys.items():
             for i, c in enumerate(self.columns):

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from pipeline.errors import printable  # file names and cells come from logs: no control characters to the terminal
 
@@ -145,13 +145,13 @@ def _plan_run(args: argparse.Namespace) -> int:
 
     try:
         inst = read_mission_file(args.mission)
-        cfg, sim_cfg = PlannerConfig(), None
+        cfg, sim_cfg, field = PlannerConfig(), None, None
         if Path(args.params).exists():
-            from pipeline.config import load_params
+            from pipeline.params import load_params
 
-            p = load_params(args.params, sections=("planner", "simulation"))
-            cfg, sim_cfg = p.planner, p.simulation
-        planner = Planner(WorldModel.load(args.world_model), cfg)
+            p = load_params(args.params, sections=("planner", "simulation", "expert"))
+            cfg, sim_cfg, field = p.planner, p.simulation, p.expert.planner
+        planner = Planner(WorldModel.load(args.world_model), cfg, field)
         new = []
         for s in args.new_target:
             try:

@@ -2,8 +2,9 @@
 
 Library config classes (``ScenarioConfig``, ``ExpertConfig`` ...) live next to the code that uses them
 and declare their fields with :func:`param`, which carries the range/choices used for validation.
-This module holds the generic machinery (:func:`build`, :func:`check`) and the aggregate
-:class:`Params` that stages load with :func:`load_params`.
+This module holds the generic machinery (:func:`build`, :func:`check`, :func:`load_yaml`, :func:`merge`); the
+aggregate :class:`~pipeline.params.Params` that stages load with :func:`pipeline.params.load_params` is one floor
+up, in :mod:`pipeline.params` (it imports every section's module; this one imports none).
 
 Rules (enforced, each violation raises :class:`ConfigError` naming the dotted key):
 - an unknown key, a missing key (when loading a params file every key is required), a value of the
@@ -15,21 +16,29 @@ from __future__ import annotations
 import dataclasses
 import types
 import typing
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Literal, Mapping, get_args, get_origin, get_type_hints
+from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 import yaml
 
 from pipeline.errors import ConfigError
 
-__all__ = ["ConfigError", "param", "build", "check", "load_params", "load_yaml", "merge", "Params"]
+__all__ = ["ConfigError", "param", "build", "check", "load_yaml", "merge"]
 
 _MISSING = dataclasses.MISSING
 
 
-def param(default: Any = _MISSING, *, ge=None, gt=None, le=None, lt=None, choices=None, doc: str = ""):
-    """A dataclass field with validation metadata."""
-    meta = {"ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices, "doc": doc}
+def param(default: Any = _MISSING, *, ge=None, gt=None, le=None, lt=None, choices=None, doc: str = "",
+          shared: str | None = None, default_from: str | None = None):
+    """A dataclass field with validation metadata.
+
+    ``shared="vehicle.service_s"``: in a params file the value is declared once, at that dotted key, and this key
+    must not be written (:func:`build` with ``root`` fills it in). ``default_from="expert.planner.mu_obs"``: a
+    null (or absent) value in a params file takes that key's value; a number keeps its own. Without a params file
+    (the dataclass built in code) both keep the field's own default."""
+    meta = {"ge": ge, "gt": gt, "le": le, "lt": lt, "choices": choices, "doc": doc, "shared": shared,
+            "default_from": default_from}
     if isinstance(default, (list, dict, set)):
         raise TypeError("use a tuple default, dataclasses must stay frozen/hashable")
     return dataclasses.field(default=default, metadata=meta)
@@ -49,7 +58,7 @@ def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
-def _coerce(value: Any, tp: Any, key: str) -> Any:
+def _coerce(value: Any, tp: Any, key: str, root: Mapping[str, Any] | None = None) -> Any:
     origin = get_origin(tp)
     if origin is Literal:
         if value not in get_args(tp):
@@ -65,7 +74,7 @@ def _coerce(value: Any, tp: Any, key: str) -> Any:
             if a is type(None):
                 continue
             try:
-                return _coerce(value, a, key)
+                return _coerce(value, a, key, root)
             except ConfigError:  # try the next alternative
                 pass
         raise ConfigError(f"{key}: got {value!r}, expected {_type_name(tp)}")
@@ -83,7 +92,7 @@ def _coerce(value: Any, tp: Any, key: str) -> Any:
             return value
         if not isinstance(value, Mapping):
             raise ConfigError(f"{key}: got {value!r}, expected a mapping for section {tp.__name__}")
-        return build(tp, value, key, require_all=True)
+        return build(tp, value, key, require_all=True, root=root)
     if tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{key}: got {value!r}, expected bool (true/false)")
@@ -125,8 +134,20 @@ def _check_range(value: Any, meta: Mapping, key: str) -> None:
             raise ConfigError(f"{key}: got {v!r}, expected < {meta['lt']}")
 
 
-def build(cls: type, data: Mapping[str, Any], where: str = "", *, require_all: bool = True):
-    """Build dataclass ``cls`` from a mapping, validating every key (dotted names in errors)."""
+def lookup(root: Mapping[str, Any], dotted: str) -> Any:
+    """The value at a dotted key of a params mapping (ConfigError when a part is missing)."""
+    node: Any = root
+    for part in dotted.split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            raise ConfigError(f"{dotted}: missing key (another key is declared as it)")
+        node = node[part]
+    return node
+
+
+def build(cls: type, data: Mapping[str, Any], where: str = "", *, require_all: bool = True,
+          root: Mapping[str, Any] | None = None):
+    """Build dataclass ``cls`` from a mapping, validating every key (dotted names in errors). ``root``: the whole
+    params mapping, which ``shared`` and ``default_from`` fields (:func:`param`) read."""
     if not isinstance(data, Mapping):
         raise ConfigError(f"{where or cls.__name__}: expected a mapping, got {type(data).__name__}")
     hints = get_type_hints(cls)
@@ -138,11 +159,20 @@ def build(cls: type, data: Mapping[str, Any], where: str = "", *, require_all: b
     kwargs = {}
     for name, f in fields.items():
         key = prefix + name
+        shared, default_from = f.metadata.get("shared"), f.metadata.get("default_from")
+        if root is not None and shared:
+            if name in data:
+                raise ConfigError(f"{key}: declared once, at {shared} (remove it here)")
+            kwargs[name] = _coerce(lookup(root, shared), hints[name], f"{key} (= {shared})")
+            continue
+        if root is not None and default_from and data.get(name) is None:
+            kwargs[name] = _coerce(lookup(root, default_from), hints[name], f"{key} (= {default_from})")
+            continue
         if name not in data:
             if require_all or (f.default is _MISSING and f.default_factory is _MISSING):
                 raise ConfigError(f"{key}: missing key (expected {_type_name(hints[name])})")
             continue
-        kwargs[name] = _coerce(data[name], hints[name], key)
+        kwargs[name] = _coerce(data[name], hints[name], key, root)
     obj = cls.__new__(cls)
     try:
         cls.__init__(obj, **kwargs)
@@ -192,27 +222,3 @@ def merge(base: Mapping, override: Mapping, where: str = "") -> dict:
         else:
             out[k] = v
     return out
-
-
-def _params_class():
-    # Imported lazily: library modules import ``param`` from here.
-    from pipeline.params import Params
-
-    return Params
-
-
-def load_params(path: str | Path = "params.yaml", sections: tuple[str, ...] | None = None):
-    """Load and validate a params file. ``sections`` restricts which sections are built and validated
-    (every top-level name must still be a known section)."""
-    Params = _params_class()
-    data = load_yaml(path)
-    try:
-        return Params.from_mapping(data, sections=sections)
-    except ConfigError as e:
-        raise ConfigError(f"{path}: {e}") from None
-
-
-def __getattr__(name: str):  # pragma: no cover - convenience re-export
-    if name == "Params":
-        return _params_class()
-    raise AttributeError(name)

@@ -124,7 +124,7 @@ class MissionInstance:
         diff = xy[:, None, :] - xy[None, :, :]
         return np.sqrt((diff ** 2).sum(-1))
 
-    def add_target(self, xyz) -> "MissionInstance":
+    def add_target(self, xyz) -> MissionInstance:
         """This instance with one more target (id N+1) at ``xyz`` ((x, y) at the altitude, or (x, y, z)).
         Only the new point is validated (the rest already was): the new-target path stays fast."""
         p = np.asarray(xyz, dtype=np.float64).reshape(-1)
@@ -139,7 +139,7 @@ class MissionInstance:
         object.__setattr__(out, "targets", t)
         return out
 
-    def replace(self, **kw) -> "MissionInstance":
+    def replace(self, **kw) -> MissionInstance:
         import dataclasses
 
         return dataclasses.replace(self, **kw)
@@ -169,7 +169,8 @@ def _draw_obstacles(config: ScenarioConfig, rng: np.random.Generator, depot: np.
             if np.hypot(*(c - depot[:2])) >= config.dynamic_r + config.d_min_obs + 3 * config.d_min:
                 break
         ang = rng.uniform(0, 2 * np.pi)
-        dynamic.append((c[0], c[1], config.dynamic_r, config.dynamic_speed * np.cos(ang), config.dynamic_speed * np.sin(ang)))
+        dynamic.append((c[0], c[1], config.dynamic_r, config.dynamic_speed * np.cos(ang),
+                        config.dynamic_speed * np.sin(ang)))
     return np.array(static, dtype=np.float64).reshape(-1, 3), np.array(dynamic, dtype=np.float64).reshape(-1, 5)
 
 

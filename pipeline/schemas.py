@@ -115,7 +115,8 @@ SCHEMAS: dict[str, pa.Schema] = {
     "belief": _s("belief", "belief_correction", 2, [
         ("experiment_id", utf8), ("flight_id", utf8), ("uav_id", i32), ("window", i32), ("t0", f64), ("t1", f64),
         ("x", f64), ("y", f64), ("z", f64), ("observed", i32), ("prior", i32), ("forecast", i32), ("corrected", i32),
-        ("decoded", i32), ("truth", i32), ("loglik", f64), ("n_train_windows", i64)], nullable=("x", "y", "z", "truth")),
+        ("decoded", i32), ("truth", i32), ("loglik", f64), ("n_train_windows", i64)],
+        nullable=("x", "y", "z", "truth")),
     # beyond DESIGN §4 (success_rate): per real experiment, the four success levels (null = not applicable)
     # targets: manifest | mission (the log's own uploaded mission) | dwell | none; route_flown: the planner's order
     # against the order the vehicles actually flew (first visits); formats, duration_s: of the experiment's logs

@@ -16,7 +16,8 @@ from numba import njit
 
 from pipeline.baselines.common import RouteBaseline, RouteDecision
 from pipeline.expert.config import ExpertConfig
-from pipeline.expert.objective import obstacle_matrix, plan_objective
+from pipeline.expert.objective import plan_objective
+from pipeline.geometry import leg_costs
 from pipeline.inference.tours import two_opt
 from pipeline.scenarios import MissionInstance
 
@@ -87,8 +88,7 @@ def cheapest_insertion(instance: MissionInstance, n_uavs: int, config: ExpertCon
     if N == 0:
         raise ValueError("mission has no targets: nothing to plan")
     Q = max(1, min(int(n_uavs), N))
-    D = instance.distance_matrix()
-    C = D + cfg.mu_obs * obstacle_matrix(instance.nodes[:, :2], instance.static_obstacles, instance.d_min_obs)
+    D, C = leg_costs(instance, cfg.mu_obs)
     rel = instance.targets[:, :2] - instance.depot[:2]
     order = np.argsort(np.arctan2(rel[:, 1], rel[:, 0]), kind="stable")
     r = np.hypot(rel[:, 0], rel[:, 1])

@@ -28,9 +28,9 @@ import json
 import logging
 import math
 import time
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Iterable, Iterator, Sequence
 
 import numpy as np
 import polars as pl
@@ -38,7 +38,7 @@ import polars as pl
 from pipeline.baselines.common import RouteBaseline, swarm_size_mode
 from pipeline.config import check, param
 from pipeline.expert.config import ExpertConfig
-from pipeline.expert.objective import obstacle_matrix
+from pipeline.geometry import leg_costs
 from pipeline.io import read_npz, write_npz
 from pipeline.scenarios import MissionInstance, n_bucket
 
@@ -98,8 +98,7 @@ class _Mission:
 
     def __init__(self, inst: MissionInstance, enc: _Encoder, ecfg: ExpertConfig):
         self.inst = inst
-        self.D = inst.distance_matrix()
-        self.C = self.D + ecfg.mu_obs * obstacle_matrix(inst.nodes[:, :2], inst.static_obstacles, inst.d_min_obs)
+        self.D, self.C = leg_costs(inst, ecfg.mu_obs)
         self.xy = inst.nodes[:, :2]
         rel = self.xy[1:] - inst.depot[:2]
         self.letters = np.r_[enc.L - 1, enc.grid.letters(rel[:, 0], rel[:, 1])].astype(np.int64)
@@ -356,7 +355,7 @@ class QLearningModel:
         )
 
     @classmethod
-    def load(cls, path: str | Path) -> "QLearningModel":
+    def load(cls, path: str | Path) -> QLearningModel:
         from pipeline.errors import SchemaError
 
         try:
@@ -470,7 +469,8 @@ class QLearningPlanner(RouteBaseline):
             from pipeline.inference.lexicon import Lexicon
             from pipeline.inference.motion import MotionLevel
 
-            self.motion = MotionLevel(Lexicon(world_model), MotionLevelConfig(), "delta", None, None)
+            self.motion = MotionLevel(Lexicon(world_model), MotionLevelConfig(), "delta", None, None,
+                                      self.field_config)
             self._fallback_letter = int(np.argmax(model.q_motion.sum(axis=0)))
 
     def solve(self, instance: MissionInstance, rng: np.random.Generator, n_uavs: int | None = None

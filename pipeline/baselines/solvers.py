@@ -8,7 +8,7 @@ import numpy as np
 
 from pipeline.baselines.common import RouteBaseline, RouteDecision, pad_fleet
 from pipeline.expert.config import ExpertConfig
-from pipeline.expert.objective import obstacle_matrix
+from pipeline.geometry import leg_costs
 from pipeline.scenarios import MissionInstance
 
 
@@ -104,9 +104,7 @@ class SolverPlanner(RouteBaseline):
         self.name, self.solver, self.q_of, self.budget, self.balance = solver, solver, q_of, int(budget), balance
 
     def _matrix(self, instance: MissionInstance) -> np.ndarray:
-        D = instance.distance_matrix()
-        return D + self.field_config.mu_obs * obstacle_matrix(instance.nodes[:, :2], instance.static_obstacles,
-                                                             instance.d_min_obs)
+        return leg_costs(instance, self.field_config.mu_obs)[1]
 
     def solve(self, instance: MissionInstance, rng: np.random.Generator) -> list[list[int]]:
         q = max(1, min(int(self.q_of(instance)), instance.n_targets, instance.n_uavs))

@@ -25,8 +25,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal, Protocol, Sequence
+from typing import Literal, Protocol
 
 import numpy as np
 import polars as pl
@@ -44,10 +45,12 @@ __all__ = ["SimConfig", "NewTarget", "OnlinePlanner", "SimResult", "simulate", "
 class SimConfig:
     dt: float = param(0.25, gt=0, doc="simulation and control step [s]")
     process_noise: float = param(0.3, ge=0, doc="std of the white acceleration noise on the true velocity [m/s²]")
-    a_max: float = param(4.0, gt=0, doc="acceleration limit of the true UAV [m/s²]")
-    service_s: float = param(8.0, ge=0, doc="hover time at each target [s]")
-    wp_radius: float = param(3.0, gt=0, doc="a waypoint is reached when the estimate is within this radius [m]")
-    t_max_factor: float = param(3.0, ge=1, doc="a UAV not done after this multiple of its nominal time is flagged")
+    a_max: float = param(4.0, gt=0, shared="vehicle.a_max", doc="acceleration limit of the true UAV [m/s²]")
+    service_s: float = param(8.0, ge=0, shared="vehicle.service_s", doc="hover time at each target [s]")
+    wp_radius: float = param(3.0, gt=0, shared="vehicle.wp_radius",
+                             doc="a waypoint is reached when the estimate is within this radius [m]")
+    t_max_factor: float = param(3.0, ge=1, shared="vehicle.t_max_factor",
+                                doc="a UAV not done after this multiple of its nominal time is flagged")
     fallback: Literal["pursuit", "rf"] = param(
         "rf", doc="control without a motion level: the expert's field (rf) or straight pursuit, no avoidance")
     record: bool = param(True, doc="keep the per-tick log")
@@ -368,6 +371,7 @@ def _event_windows(t: np.ndarray, delta: np.ndarray, t_event: float) -> tuple[fl
     one, or for a window without decisions)."""
     out = []
     for a, b in EVENT_WINDOWS:
-        sel = (t >= t_event + a) & (t < t_event + b) & np.isfinite(delta) if math.isfinite(t_event) else np.zeros(0, bool)
+        sel = ((t >= t_event + a) & (t < t_event + b) & np.isfinite(delta) if math.isfinite(t_event)
+               else np.zeros(0, bool))
         out.append(float(delta[sel].mean()) if sel.any() else float("nan"))
     return out[0], out[1], out[2]

@@ -22,8 +22,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
 
 import numpy as np
 import polars as pl
@@ -33,8 +33,8 @@ from pipeline.evaluation.metrics import mean_ci, nominal_completion_time, total_
 
 __all__ = ["AblationConfig", "Variant", "default_variants", "apply_changes", "decision_stats", "plan_variant",
            "summarise", "ABLATION_COLUMNS", "LEVELS", "nested_subsets", "equal_fleet_rows", "unique_runs",
-           "UNCALIBRATED", "PAPER_RULE", "MODEL_ONLY", "AblationSpec", "run_chunk", "fit_curve_models", "expert_objectives",
-           "with_copies", "equal_fleet", "report", "latency_summary"]
+           "UNCALIBRATED", "PAPER_RULE", "MODEL_ONLY", "AblationSpec", "run_chunk", "fit_curve_models",
+           "expert_objectives", "with_copies", "equal_fleet", "report", "latency_summary"]
 
 LEVELS = ("mission", "route", "motion")
 
@@ -135,7 +135,8 @@ def default_variants(fractions: Sequence[float]) -> list[Variant]:
                            world_model=f"share:{f:g}", group="learning curve"))
     for f in sorted(fractions):
         out.append(Variant(f"model_only_share_{f:g}", f"model only, world model from {100 * f:g} % of the training "
-                           "demonstrations", MODEL_ONLY, world_model=f"share:{f:g}", group="learning curve (model only)"))
+                           "demonstrations", MODEL_ONLY, world_model=f"share:{f:g}",
+                           group="learning curve (model only)"))
     return out
 
 
@@ -318,7 +319,8 @@ def run_chunk(items: Sequence[tuple[str, object]], spec: AblationSpec) -> tuple[
     key = ("planner", v.name, _spec_key(spec))
     planner = _CACHE.get(key)
     if planner is None:             # one planner (and its lexicon) per variant and worker process
-        planner = Planner(_world_model(spec, v.world_model), apply_changes(spec.planner_config, v.changes))
+        planner = Planner(_world_model(spec, v.world_model), apply_changes(spec.planner_config, v.changes),
+                          spec.expert_config)
         planner.plan(missions[0])   # compile and warm the caches before anything is timed
         _CACHE[key] = planner
     return plan_variant(planner, missions, spec.expert_objective, spec.expert_config, v.name, spec.tol)
@@ -435,7 +437,8 @@ def report(table: pl.DataFrame, equal: pl.DataFrame, variants: Sequence[Variant]
     flat = by.get("flat", {})
 
     def falls(c):
-        return None if len(c) < 2 or not flat else bool(c[-1]["ci_hi"] < c[0]["ci_lo"] and c[-1]["ci_hi"] < flat["ci_lo"])
+        return (None if len(c) < 2 or not flat
+                else bool(c[-1]["ci_hi"] < c[0]["ci_lo"] and c[-1]["ci_hi"] < flat["ci_lo"]))
     targets = {
         "learning_curve_falls": falls(curve),
         "learning_curve_model_only_falls": falls(curve_model),

@@ -14,7 +14,7 @@
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from scipy import stats
@@ -110,7 +110,7 @@ def order_similarity(routes_a, routes_b, directed: bool = True) -> tuple[float, 
     if not pairs or w.sum() == 0:
         return float("nan"), float("nan")
     taus, eds = [], []
-    for i, j, s in pairs:
+    for i, j, _s in pairs:
         best_tau, best_ed = -np.inf, np.inf
         for bj in (b[j],) if directed else (b[j], b[j][::-1]):  # undirected: a tour flown backwards is the same path
             common = [t for t in a[i] if t in set(bj)]

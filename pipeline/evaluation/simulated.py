@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal, Sequence
+from typing import Literal
 
 import numpy as np
 import polars as pl
@@ -149,7 +150,7 @@ class PlannerSet:
         out = {}
         for name in names:
             if name == "proposed":
-                out[name] = Planner(wm, self.planner_config)
+                out[name] = Planner(wm, self.planner_config, self.expert_config)
             elif name == "ga_rf":
                 out[name] = ExpertReplanner(
                     self.expert_config, lambda i: expert_seed(self.expert_seed, i.mission_id), self.known

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal, Optional
+from typing import Literal
 
 from pipeline.config import check, param
 
@@ -11,11 +11,12 @@ from pipeline.config import check, param
 class ExpertConfig:
     # --- objective -----------------------------------------------------------------------------------
     objective: Literal["paper", "minsum", "minmax"] = param("paper", doc="objective mode (DESIGN §5.1)")
-    capacity: Optional[int] = param(None, ge=1, doc="minsum: max targets per UAV (null = unlimited)")
-    n_uavs: Optional[int] = param(None, ge=1, doc="fleet size override (null = the instance's n_uavs)")
+    capacity: int | None = param(None, ge=1, doc="minsum: max targets per UAV (null = unlimited)")
+    n_uavs: int | None = param(None, ge=1, doc="fleet size override (null = the instance's n_uavs)")
     mu_bal: float = param(0.15, ge=0, doc="paper: weight of the workload-balance term sum(W_q^2)/l_ref")
     l_ref: float = param(1000.0, gt=0, doc="paper: reference route length of the balance term [m]")
-    service_s: float = param(8.0, ge=0, doc="hover time at each target [s] (workload and RF simulator)")
+    service_s: float = param(8.0, ge=0, shared="vehicle.service_s",
+                             doc="hover time at each target [s] (workload and RF simulator)")
     mu_launch: float = param(100.0, ge=0, doc="paper: cost of launching one more UAV [m]")
     mu_obs: float = param(10.0, ge=0, doc="weight of leg length inside inflated obstacles [m/m]")
     mu_uav: float = param(50.0, ge=0, doc="RF: weight of J_uav (squared intrusion, ordered pairs, m^2 s)")
@@ -42,10 +43,11 @@ class ExpertConfig:
     d0_uav: float = param(40.0, gt=0, doc="influence distance of other UAVs beyond d_min [m]")
     k_tan: float = param(0.6, ge=0, doc="tangential (right-hand) share of the repulsive push")
     v_max_factor: float = param(1.2, ge=1, doc="speed limit as a multiple of the cruise speed")
-    a_max: float = param(4.0, gt=0, doc="acceleration limit [m/s^2]")
-    wp_radius: float = param(3.0, gt=0, doc="a waypoint is reached within this radius [m]")
+    a_max: float = param(4.0, gt=0, shared="vehicle.a_max", doc="acceleration limit [m/s^2]")
+    wp_radius: float = param(3.0, gt=0, shared="vehicle.wp_radius", doc="a waypoint is reached within this radius [m]")
     depot_radius: float = param(30.0, ge=0, doc="UAV-UAV repulsion is off within this radius of the depot [m]")
-    t_max_factor: float = param(3.0, ge=1, doc="a UAV not done after this multiple of its nominal time is flagged")
+    t_max_factor: float = param(3.0, ge=1, shared="vehicle.t_max_factor",
+                                doc="a UAV not done after this multiple of its nominal time is flagged")
     t_horizon: float = param(6.0, gt=0, doc="predictive avoidance horizon [s]")
     k_pred: float = param(1.0, ge=0, doc="predictive side-step speed as a multiple of the cruise speed")
     d_buffer: float = param(15.0, ge=0, doc="predictive avoidance keeps this buffer beyond d_min / d_min_obs [m]")

@@ -4,7 +4,8 @@ mission *i* is solved with its own seed derived from (root seed, mission_id)."""
 from __future__ import annotations
 
 import logging
-from typing import Iterable, Iterator, Literal, Sequence
+from collections.abc import Iterable, Iterator, Sequence
+from typing import Literal
 
 import numpy as np
 import polars as pl

@@ -340,7 +340,7 @@ def run_ga(D: np.ndarray, C: np.ndarray, Q: int, par: np.ndarray, seed: int, *, 
     cnt = np.zeros(Q, np.int64)
     if N <= 1:
         generations = 0
-    for gen in range(1, generations + 1):
+    for gen in range(1, generations + 1):  # noqa: B007 -- gen is read after the loop (generations run)
         cp, cs, cf = make_children(pop, sizes, fit, n_offspring, D, C, neigh, par, tournament_k, p_mutation, p_ls)
         pop = np.vstack([pop, cp])
         sizes = np.vstack([sizes, cs])

@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from pipeline.geometry import leg_costs, tour_lengths
+
 MODES = {"paper": 0, "minsum": 1, "minmax": 2}
 # layout of the parameter vector passed to the kernels
 P_MODE, P_MU_BAL, P_L_REF, P_MU_LAUNCH, P_CAP, P_EPS, P_SERVICE = range(7)
@@ -125,60 +127,10 @@ def encoded_route_lengths(R, cnt, M):
     return out
 
 
-def tour_lengths(M: np.ndarray, routes: list[list[int]]) -> np.ndarray:
-    """Length under matrix M of every route (a list of target ids, depot 0 implicit at both ends)."""
-    out = np.zeros(len(routes))
-    for q, r in enumerate(routes):
-        if r:
-            path = [0] + list(r) + [0]
-            out[q] = float(M[path[:-1], path[1:]].sum())
-    return out
-
-
-def segment_inside_length(p: np.ndarray, q: np.ndarray, circles: np.ndarray) -> np.ndarray:
-    """Length of segments p[i] -> q[i] (k, 2) lying inside each circle (cx, cy, r), summed over circles."""
-    out = np.zeros(len(p))
-    if len(circles) == 0:
-        return out
-    d = q - p                                    # (k, 2)
-    L = np.hypot(d[:, 0], d[:, 1])
-    for cx, cy, r in circles:
-        f = p - np.array([cx, cy])
-        a = (d ** 2).sum(1)
-        b = 2 * (f * d).sum(1)
-        c = (f ** 2).sum(1) - r * r
-        disc = b * b - 4 * a * c
-        ok = (disc > 0) & (a > 0)
-        sq = np.sqrt(np.where(ok, disc, 0.0))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t1 = np.where(ok, (-b - sq) / (2 * a), 0.0)
-            t2 = np.where(ok, (-b + sq) / (2 * a), 0.0)
-        t1 = np.clip(t1, 0, 1)
-        t2 = np.clip(t2, 0, 1)
-        out += np.where(ok, (t2 - t1) * L, 0.0)
-    return out
-
-
-def obstacle_matrix(nodes_xy: np.ndarray, static: np.ndarray, margin: float) -> np.ndarray:
-    """O[i, j]: length of leg i -> j inside the static obstacles inflated by ``margin`` (symmetric)."""
-    n = len(nodes_xy)
-    if len(static) == 0:
-        return np.zeros((n, n))
-    circles = static.copy()
-    circles[:, 2] = circles[:, 2] + margin
-    ii, jj = np.triu_indices(n, 1)
-    vals = segment_inside_length(nodes_xy[ii], nodes_xy[jj], circles)
-    O = np.zeros((n, n))
-    O[ii, jj] = vals
-    O[jj, ii] = vals
-    return O
-
-
 def plan_objective(instance, routes: list[list[int]], config) -> float:
     """The expert's GA objective (``cfg.objective`` mode, DESIGN §5.1) of ``routes`` on ``instance`` —
     the yardstick every planner's plan is costed with (``cfg``: an :class:`ExpertConfig`)."""
-    D = instance.distance_matrix()
-    C = D + config.mu_obs * obstacle_matrix(instance.nodes[:, :2], instance.static_obstacles, instance.d_min_obs)
+    D, C = leg_costs(instance, config.mu_obs)
     par = objective_params(config.objective, config.mu_bal, config.l_ref, config.mu_launch, config.capacity,
                            service_m=config.service_s * instance.cruise_speed)
     Ld, Lc = tour_lengths(D, routes), tour_lengths(C, routes)

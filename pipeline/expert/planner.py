@@ -9,8 +9,9 @@ import numpy as np
 
 from pipeline.expert.config import ExpertConfig
 from pipeline.expert.ga import run_ga
-from pipeline.expert.objective import objective_params, obstacle_matrix, tour_lengths
+from pipeline.expert.objective import objective_params
 from pipeline.expert.rf import RFResult, simulate_rf
+from pipeline.geometry import leg_costs, tour_lengths
 from pipeline.scenarios import MissionInstance
 
 FLAG_PENALTY = 1e7  # added to J_GA–RF per UAV that did not complete its route in simulation
@@ -96,9 +97,7 @@ class ExpertPlanner:
         self.config = config or ExpertConfig()
 
     def matrices(self, instance: MissionInstance) -> tuple[np.ndarray, np.ndarray]:
-        D = instance.distance_matrix()
-        O = obstacle_matrix(instance.nodes[:, :2], instance.static_obstacles, instance.d_min_obs)
-        return D, D + self.config.mu_obs * O
+        return leg_costs(instance, self.config.mu_obs)
 
     def solve(self, instance: MissionInstance, rng: np.random.Generator) -> Plan:
         """GA–RF plan of ``instance``. ``rng`` is required (the GA's result depends on it; one rng policy with

@@ -30,10 +30,34 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from pipeline.control.field import (N_PAR, R_AMAX, R_BUF, R_D0_O, R_D0_U, R_DEPOT, R_DMIN, R_DMINOBS, R_DSAT,  # noqa: F401
-                                   R_DT, R_ETA_O, R_ETA_U, R_KATT, R_KPRED, R_KTAN, R_NOISE, R_RELIEF, R_SERVICE,
-                                   R_TH, R_V, R_VMAX, R_WP, attraction, field_params, obstacle_push,
-                                   pair_push)
+from pipeline.control.field import (  # noqa: F401
+    N_PAR,
+    R_AMAX,
+    R_BUF,
+    R_D0_O,
+    R_D0_U,
+    R_DEPOT,
+    R_DMIN,
+    R_DMINOBS,
+    R_DSAT,
+    R_DT,
+    R_ETA_O,
+    R_ETA_U,
+    R_KATT,
+    R_KPRED,
+    R_KTAN,
+    R_NOISE,
+    R_RELIEF,
+    R_SERVICE,
+    R_TH,
+    R_V,
+    R_VMAX,
+    R_WP,
+    attraction,
+    field_params,
+    obstacle_push,
+    pair_push,
+)
 
 REC = 10  # recorded channels: x y z vx vy vz leg u_att u_rep status
 
@@ -244,7 +268,8 @@ def simulate_rf(instance, routes, config, rng: np.random.Generator | None = None
         wps[q, : len(pts)] = pts
         n_wp[q] = len(pts)
         path = np.vstack([instance.depot[None], pts])
-        nominal[q] = np.linalg.norm(np.diff(path, axis=0), axis=1).sum() / instance.cruise_speed + config.service_s * len(r)
+        nominal[q] = (np.linalg.norm(np.diff(path, axis=0), axis=1).sum() / instance.cruise_speed
+                      + config.service_s * len(r))
     stagger = 2.0 * instance.d_min / instance.cruise_speed
     launch = np.zeros(Q)
     rank = 0

@@ -6,8 +6,8 @@
     flight.meta      # FlightMeta: format, n_raw_rows, n_invalid_rows, duration_s, origin, warnings, extra
 """
 from pipeline.errors import FlightLogError, ManifestError
-from pipeline.flightlogs.config import CanonConfig, IngestConfig, PilotSimConfig, VisitConfig
 from pipeline.flightlogs.canon import canonicalise
+from pipeline.flightlogs.config import CanonConfig, IngestConfig, PilotSimConfig, VisitConfig
 from pipeline.flightlogs.core import Flight, FlightMeta, RawLog
 from pipeline.flightlogs.detect import FORMATS, detect_format
 from pipeline.flightlogs.readers import read_log, read_raw

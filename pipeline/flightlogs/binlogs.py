@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import contextlib
 import io
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -124,7 +124,7 @@ def read_mcap(path: str | Path, topic: str | None = None) -> RawLog:
         i = int(np.argmin(fin))
         raise FlightLogError(f"{path}: message {i} of topic {name!r}: non-finite pose/stamp, expected finite numbers")
     if stamp[0] > 5e8:
-        raw.t0_utc = datetime.fromtimestamp(stamp[0], timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
+        raw.t0_utc = datetime.fromtimestamp(stamp[0], UTC).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
     return raw
 
 
@@ -142,7 +142,7 @@ def read_ulog(path: str | Path) -> RawLog:
     try:
         with _quiet():  # pyulog prints its corruption notices; file_corruption says the same, as a warning
             ulog = ULog(str(path), ["vehicle_local_position", "vehicle_gps_position"])
-    except Exception as e:  # pyulog raises a variety of exceptions on corrupted input
+    except Exception as e:  # noqa: BLE001 -- pyulog raises a variety of exceptions on corrupted input
         raise FlightLogError(f"{path}: corrupted ULog ({type(e).__name__}: {str(e)[:200]})") from None
     data = {d.name: d.data for d in ulog.data_list if d.multi_id == 0}
     warnings = ["pyulog reported file corruption; data after the corrupted part may be missing"] \

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import queue
 import threading
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 import polars as pl
@@ -69,7 +69,7 @@ def _prefetch(it: Iterator, depth: int = 2) -> Iterator:
                 if not put((x, None)):
                     return
             put((end, None))
-        except BaseException as e:  # handed to the consumer
+        except BaseException as e:  # noqa: BLE001 -- handed to the consumer
             put((end, e))
 
     th = threading.Thread(target=run, daemon=True, name="csv-blocks")

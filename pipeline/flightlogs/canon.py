@@ -13,14 +13,15 @@ do -- sort rows that reach back before an earlier block, apply an altitude refer
 rows were placed -- raise :class:`Restart` and the file is fed again as one block."""
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Callable, Iterable
 
 import numpy as np
 import polars as pl
 import pyarrow as pa
 
 from pipeline.errors import FlightLogError
+from pipeline.flightlogs._resample import interp_rows, plausible_rows, valid_grid
 from pipeline.flightlogs.config import CanonConfig
 from pipeline.flightlogs.core import (
     SAMPLE_COLUMNS,
@@ -32,7 +33,6 @@ from pipeline.flightlogs.core import (
     unwrap,
     wrap_pi,
 )
-from pipeline.flightlogs._resample import interp_rows, plausible_rows, valid_grid
 
 __all__ = ["Canonicaliser", "Restart", "canonicalise", "feed_blocks"]
 
@@ -367,7 +367,8 @@ class Canonicaliser:
                               f"{self.n_back} of {self.n_raw} rows go backwards, expected at most "
                               f"{cfg.max_backwards_fraction:.0%}")
         if self.n_valid == 0:
-            extra = f"; {self.n_implausible} implausible (first at {self.first_implausible})" if self.n_implausible else ""
+            extra = (f"; {self.n_implausible} implausible (first at {self.first_implausible})"
+                     if self.n_implausible else "")
             raise self._error(f"none of the {self.n_raw} rows has a usable position (no GPS fix / all rows "
                               f"flagged invalid{extra})")
         tracked = self.extra.get("tracked_fraction")

@@ -10,7 +10,6 @@ import numpy as np
 import polars as pl
 import pymap3d
 
-
 __all__ = ["RawLog", "Flight", "FlightMeta", "SAMPLE_COLUMNS", "quat_yaw", "wrap_pi", "heading_to_yaw", "unwrap"]
 
 SAMPLE_COLUMNS = ("flight_id", "t", "x", "y", "z", "vx", "vy", "vz", "yaw", "lat", "lon", "alt", "valid")

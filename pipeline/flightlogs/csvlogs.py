@@ -5,10 +5,10 @@ units vectorised, and on bad content raises :class:`FlightLogError` naming the f
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 import polars as pl
@@ -94,7 +94,7 @@ def _header_only(path: Path) -> FlightLogError:
 
 
 def _utc_iso(dt: datetime) -> str:
-    return dt.replace(tzinfo=timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
+    return dt.replace(tzinfo=UTC).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
 
 
 # ---------------------------------------------------------------------------------------------- AirData
@@ -255,7 +255,7 @@ def dji_csv_blocks(path: str | Path, block_rows: int | None = BLOCK_ROWS) -> Blo
     dtypes = {**numeric, (time_c or fly_c[0]): pl.String}
     us0, fmts, first = None, list(_DJI_TIME_FORMATS), True
     for line, df, last in csv_blocks(path, names, dtypes, block_rows):
-        g = lambda c: _numeric(path, df, c, line, ends_nl or not last)  # noqa: E731
+        g = lambda c, df=df, line=line, last=last: _numeric(path, df, c, line, ends_nl or not last)  # noqa: E731
         raw = RawLog(path=path, format="dji_csv", t=np.empty(0), lat=g(lat_c), lon=g(lon_c), alt=g(h_c) * h_f,
                      alt_ref=0.0, alt_relative=True, row0=line)  # OSD.height is above take-off
         if time_c:
@@ -323,7 +323,7 @@ def euroc_blocks(path: str | Path, block_rows: int | None = BLOCK_ROWS) -> Block
     ns0 = None
     for line, df, last in csv_blocks(path, names, numeric, block_rows):
         nl = ends_nl or not last
-        g = lambda k, **kw: _numeric(path, df, found[k][0], line, nl, **kw)  # noqa: E731
+        g = lambda k, df=df, line=line, nl=nl, **kw: _numeric(path, df, found[k][0], line, nl, **kw)  # noqa: E731
         ns = _numeric(path, df, t_c, line, nl, dtype=pl.Int64).astype(np.int64)
         first = ns0 is None
         if first:
@@ -334,7 +334,7 @@ def euroc_blocks(path: str | Path, block_rows: int | None = BLOCK_ROWS) -> Block
         if have_v:
             raw.vx, raw.vy, raw.vz = (g(k) for k in _EUROC_V)
         if first and ns0 > 1_000_000_000 * 10**9 // 2:  # plausible Unix time
-            raw.t0_utc = _utc_iso(datetime.fromtimestamp(ns0 / 1e9, timezone.utc).replace(tzinfo=None))
+            raw.t0_utc = _utc_iso(datetime.fromtimestamp(ns0 / 1e9, UTC).replace(tzinfo=None))
         yield raw, last
     if ns0 is None:
         raise _header_only(path)
@@ -384,5 +384,5 @@ def tum_blocks(path: str | Path, block_rows: int | None = BLOCK_ROWS) -> Blocks:
                  row_label="data row", row0=1)
     raw.yaw = quat_yaw(a[:, 7], a[:, 4], a[:, 5], a[:, 6])
     if t_abs[0] > 5e8:
-        raw.t0_utc = _utc_iso(datetime.fromtimestamp(t_abs[0], timezone.utc).replace(tzinfo=None))
+        raw.t0_utc = _utc_iso(datetime.fromtimestamp(t_abs[0], UTC).replace(tzinfo=None))
     yield raw, True

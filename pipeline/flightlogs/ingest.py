@@ -21,10 +21,9 @@ import pyarrow.parquet as pq
 
 from pipeline.errors import FlightLogError, ManifestError
 from pipeline.flightlogs.config import IngestConfig
+from pipeline.flightlogs.ingest_cache import IngestCache, paused_gc
 from pipeline.flightlogs.manifest import Experiment, discover_experiments, to_local
 from pipeline.flightlogs.mavlogs import mission_targets, mission_visits
-from pipeline.flightlogs.ingest_cache import IngestCache, paused_gc
-from pipeline.flightlogs.writer import SamplesParts, write_flight
 from pipeline.flightlogs.visits import (
     VISIT_COLUMNS,
     VisitInput,
@@ -33,6 +32,7 @@ from pipeline.flightlogs.visits import (
     dwell_points,
     radius_visits,
 )
+from pipeline.flightlogs.writer import SamplesParts, write_flight
 from pipeline.io import atomic_path, json_default, write_table
 from pipeline.schemas import polars_schema
 

@@ -213,7 +213,8 @@ class IngestCache:
         self.misses += 1
         self.run_keys.append(key)
         self._new_flights[key] = {"status": "rejected", "message": str(err).replace(str(path), _PATH),
-                                  "format": getattr(err, "format", None), "n_raw_rows": getattr(err, "n_raw_rows", None)}
+                                  "format": getattr(err, "format", None),
+                                  "n_raw_rows": getattr(err, "n_raw_rows", None)}
 
     # -------------------------------------------------------------------------------------------- experiments
     def experiment_key(self, exp, shas: list[str], base: Path | None) -> str:

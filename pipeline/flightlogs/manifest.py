@@ -26,7 +26,8 @@ _KEYS = {"experiment", "synthetic", "origin", "depot", "targets", "flights", "pi
 @dataclass(frozen=True)
 class FlightEntry:
     path: Path           # resolved absolute path, inside the experiment folder
-    name: str            # path relative to the experiment folder (posix); "<file>#<group>" for a vehicle of a wide table
+    # path relative to the experiment folder (posix); "<file>#<group>" for a vehicle of a wide table
+    name: str
     uav_id: int
     format: str | None = None
     topic: str | None = None

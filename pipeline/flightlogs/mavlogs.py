@@ -4,7 +4,8 @@
 A tlog is a stream of MAVLink packets, each preceded by an 8-byte big-endian Unix time in microseconds (when the
 ground station received it). The vehicle is the system that sends the most position messages. Its position comes
 from ``GLOBAL_POSITION_INT`` (lat/lon ×1e7, the height above home placed on home's MSL altitude,
-NED velocity cm/s; lat = lon = 0 before the fix, so those rows are invalid, as for DJI), else ``GPS_RAW_INT`` (3-D fix or better), else ``LOCAL_POSITION_NED``
+NED velocity cm/s; lat = lon = 0 before the fix, so those rows are invalid, as for DJI), else ``GPS_RAW_INT`` (3-D fix
+or better), else ``LOCAL_POSITION_NED``
 (NED → ENU); its yaw from ``GLOBAL_POSITION_INT.hdg`` or, where that is unknown, ``ATTITUDE`` (NED yaw → ENU); its
 flight modes from the autopilot's ``HEARTBEAT``. **The uploaded mission is in the log**: ``MISSION_ITEM`` /
 ``MISSION_ITEM_INT`` (seq, command, frame, position; the ground station re-reads the mission, so an item arrives
@@ -24,7 +25,7 @@ import math
 import os
 import struct
 import sys
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -128,7 +129,8 @@ def _transitions(rows: list) -> list:
 
 
 def _deg(v: float, scaled: bool) -> float:
-    """A MISSION_ITEM coordinate: degrees, or degrees ×1e7 (MISSION_ITEM_INT, and some ground stations' MISSION_ITEM)."""
+    """A MISSION_ITEM coordinate: degrees, or degrees ×1e7 (MISSION_ITEM_INT, and some ground stations'
+    MISSION_ITEM)."""
     return v * 1e-7 if scaled or abs(v) > 360.0 else float(v)
 
 
@@ -161,7 +163,8 @@ def read_tlog(path: str | Path) -> RawLog:
                 current.setdefault(src, []).append((ts, int(m.seq)))
     finally:
         reader.close()
-    counts = {s: len(gpi.get(s, ())) + len(gps.get(s, ())) + len(lpn.get(s, ())) for s in set(gpi) | set(gps) | set(lpn)}
+    counts = {s: len(gpi.get(s, ())) + len(gps.get(s, ())) + len(lpn.get(s, ()))
+              for s in set(gpi) | set(gps) | set(lpn)}
     if not counts:
         raise FlightLogError(f"{path}: no position message (GLOBAL_POSITION_INT, GPS_RAW_INT or LOCAL_POSITION_NED) "
                              "in the MAVLink log")
@@ -206,10 +209,11 @@ def read_tlog(path: str | Path) -> RawLog:
     raw.extra["min_gap_s"] = _slow_stream_gap(raw.t[raw.valid])
     t0 = ts[0]
     if t0 > 5e8:
-        raw.t0_utc = datetime.fromtimestamp(t0, timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
+        raw.t0_utc = datetime.fromtimestamp(t0, UTC).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
     mission = items.get(sysid) or (next(iter(items.values())) if len(items) == 1 else {})
     raw.extra.update(vehicle=sysid, modes=_transitions([(t - t0, v) for t, v in beats.get(sysid, [])]),
-                     mission={"items": [[s, c, f, lat, lon, z] for s, (_, c, f, lat, lon, z) in sorted(mission.items())],
+                     mission={"items": [[s, c, f, lat, lon, z]
+                                        for s, (_, c, f, lat, lon, z) in sorted(mission.items())],
                               "current": _transitions([(t - t0, s) for t, s in current.get(sysid, [])])})
     if len(counts) > 1:
         raw.warnings.append(f"{len(counts)} systems send positions; using system {sysid} (the most messages)")

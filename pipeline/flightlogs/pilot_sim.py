@@ -211,7 +211,8 @@ def to_airdata(sim: dict, config: PilotSimConfig, units: str, start: datetime) -
     r = lambda a, d: np.round(a, d)  # noqa: E731
     return pl.DataFrame({
         "time(millisecond)": ms, "datetime(utc)": dt_col, "latitude": lat, "longitude": lon,
-        f"height_above_takeoff({lu})": r(u / lf, 4), f"altitude_above_seaLevel({lu})": r((u + config.origin_alt) / lf, 4),
+        f"height_above_takeoff({lu})": r(u / lf, 4),
+        f"altitude_above_seaLevel({lu})": r((u + config.origin_alt) / lf, 4),
         f"speed({su})": r(np.hypot(v[:, 0], v[:, 1]) / sf, 4), "satellites": np.where(np.arange(ms.size) < nf, 0, 14),
         f" xSpeed({su})": r(v[:, 1] / sf, 4), f" ySpeed({su})": r(v[:, 0] / sf, 4),
         f" zSpeed({su})": r(-v[:, 2] / sf, 4), " compass_heading(degrees)": r(sim["heading"], 1),

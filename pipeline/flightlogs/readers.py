@@ -70,7 +70,8 @@ def _canonicalised(path, format, config, origin, flight_id, mcap_topic, block_ro
 
 def read_log(path: str | Path, format: str | None = None, *, config: CanonConfig | None = None,
              origin: tuple[float, float, float] | None = None, flight_id: str | None = None,
-             mcap_topic: str | None = None, block_rows: int | None = BLOCK_ROWS, table: TableSpec | None = None) -> Flight:
+             mcap_topic: str | None = None, block_rows: int | None = BLOCK_ROWS,
+             table: TableSpec | None = None) -> Flight:
     """Read and canonicalise one flight log -- the path every caller takes (the ``ingest`` stage, the CLI).
 
     Returns a :class:`Flight`: ``samples`` (polars, schema ``samples``: ENU metres about ``origin`` or the log's

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -300,5 +300,5 @@ def read_pose_table(path: str | Path, spec: TableSpec | None = None) -> RawLog:
         raw.warnings.append(f"{n_drop} rows with a tracking dropout (empty or NaN cells) marked invalid")
     raw.extra["tracked_fraction"] = round(float(tracked.mean()), 6)
     if t[0] > 5e8:
-        raw.t0_utc = datetime.fromtimestamp(float(t[0]), timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
+        raw.t0_utc = datetime.fromtimestamp(float(t[0]), UTC).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
     return raw

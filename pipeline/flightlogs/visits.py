@@ -50,7 +50,7 @@ class VisitInput:
         self._arrays = None
 
     @classmethod
-    def of(cls, samples: pl.DataFrame, v_dwell: float) -> "VisitInput":
+    def of(cls, samples: pl.DataFrame, v_dwell: float) -> VisitInput:
         vi = cls(v_dwell)
         for s0 in range(0, samples.height, _SLICE):   # a slice at a time: no copy of the five columns read
             vi.add(samples.slice(s0, _SLICE))
@@ -89,7 +89,7 @@ class VisitInput:
         return self._arrays
 
 
-def _visit_input(samples: "pl.DataFrame | VisitInput", v_dwell: float) -> tuple[np.ndarray, ...]:
+def _visit_input(samples: pl.DataFrame | VisitInput, v_dwell: float) -> tuple[np.ndarray, ...]:
     if isinstance(samples, VisitInput):
         if samples.v_dwell != float(v_dwell):
             raise ValueError(f"VisitInput built for v_dwell={samples.v_dwell}, used with {v_dwell}")
@@ -97,7 +97,7 @@ def _visit_input(samples: "pl.DataFrame | VisitInput", v_dwell: float) -> tuple[
     return VisitInput.of(samples, v_dwell).arrays()
 
 
-def radius_visits(samples: "pl.DataFrame | VisitInput", targets: np.ndarray, target_ids: np.ndarray, config: VisitConfig,
+def radius_visits(samples: pl.DataFrame | VisitInput, targets: np.ndarray, target_ids: np.ndarray, config: VisitConfig,
                   min_stay_s: float = 0.0) -> pl.DataFrame:
     """Visits of one flight to known targets: stays within ``visit_radius`` (horizontal) with at least
     ``min_stay_s`` of speed below ``v_dwell``; stays separated by less than ``t_dwell`` (an overshoot and
@@ -121,7 +121,7 @@ def radius_visits(samples: "pl.DataFrame | VisitInput", targets: np.ndarray, tar
                                       "x": pl.Float64, "y": pl.Float64}, orient="row")
 
 
-def dwell_points(samples: "pl.DataFrame | VisitInput", config: VisitConfig) -> pl.DataFrame:
+def dwell_points(samples: pl.DataFrame | VisitInput, config: VisitConfig) -> pl.DataFrame:
     """Dwells of one flight: horizontal speed below ``v_dwell`` for at least ``t_dwell``, away from take-off."""
     t, x, y, slow, _ = _visit_input(samples, config.v_dwell)
     schema = {"t_arrive": pl.Float64, "t_leave": pl.Float64, "x": pl.Float64, "y": pl.Float64}

@@ -57,7 +57,7 @@ class SamplesWriter:
         """Rows written and not rolled back."""
         return self._encoded + self._n_pending - sum(b - a for a, b in self._dropped)
 
-    def __enter__(self) -> "SamplesWriter":
+    def __enter__(self) -> SamplesWriter:
         self._tmp = self._stack.enter_context(atomic_path(self.path, ".parquet") if self.atomic
                                               else _removed_on_error(self.path))
         self._writer = self._parquet_writer(self._tmp)
@@ -156,7 +156,7 @@ class SamplesWriter:
     def _close_quietly(self) -> None:
         try:
             self._wait()
-        except Exception:
+        except Exception:  # noqa: BLE001 -- cleanup after a failure must not mask it
             pass  # the caller's error is the one to raise
         with contextlib.suppress(Exception):
             self._writer.close()

@@ -14,8 +14,9 @@ KL (0 · log 0 = 0); no ε is added anywhere.
 """
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
@@ -152,7 +153,7 @@ class LevelRecord:
     surprise: float
 
     @property
-    def candidates(self) -> "pl.DataFrame":
+    def candidates(self) -> pl.DataFrame:
         df = self.__dict__.get("_df")
         if df is None:
             df = _materialise(self.columns)
@@ -160,7 +161,7 @@ class LevelRecord:
         return df
 
 
-def _materialise(columns) -> "pl.DataFrame":
+def _materialise(columns) -> pl.DataFrame:
     import polars as pl
 
     if isinstance(columns, pl.DataFrame):

@@ -28,12 +28,17 @@ class MissionLevelConfig:
     rotations: bool = param(True, doc="also rotate every phrase/cover allocation by whole sectors")
     n_sweeps: int = param(8, ge=0, doc="angular sweep partitions (equal target counts) with different start angles")
     w_dist: float = param(1.0, ge=0, doc="ω_d: weight of the tour length J_dist [per m]")
-    w_bal: float = param(0.15, ge=0, doc="ω_b: weight of the workload term J_bal = W²/l_ref (= expert mu_bal)")
-    w_safe: float = param(10.0, ge=0,
-                          doc="ω_s: weight of J_safe = tour length inside inflated obstacles (= expert mu_obs)")
-    w_launch: float = param(100.0, ge=0, doc="cost of each UAV flown in the tie-break cost (= expert mu_launch) [m]")
-    l_ref: float = param(1000.0, gt=0, doc="reference length of J_bal [m] (= expert l_ref)")
-    service_s: float = param(8.0, ge=0, doc="hover time per target in the workload W = L + v·service·n [s]")
+    w_bal: float = param(0.15, ge=0, default_from="expert.planner.mu_bal",
+                         doc="ω_b: weight of the workload term J_bal = W²/l_ref (null: the expert's mu_bal)")
+    w_safe: float = param(10.0, ge=0, default_from="expert.planner.mu_obs",
+                          doc="ω_s: weight of J_safe = tour length inside inflated obstacles (null: the expert's "
+                              "mu_obs)")
+    w_launch: float = param(100.0, ge=0, default_from="expert.planner.mu_launch",
+                            doc="cost of each UAV flown in the tie-break cost [m] (null: the expert's mu_launch)")
+    l_ref: float = param(1000.0, gt=0, default_from="expert.planner.l_ref",
+                         doc="reference length of J_bal [m] (null: the expert's l_ref)")
+    service_s: float = param(8.0, ge=0, shared="vehicle.service_s",
+                             doc="hover time per target in the workload W = L + v·service·n [s]")
 
     def __post_init__(self):
         check(self)
@@ -51,8 +56,9 @@ class RouteLevelConfig:
     polish: bool = param(True, doc="2-opt polish of the chosen order proposed as one more candidate, flown only if "
                                    "the rule prefers it (an ablation: reported both ways)")
     w_len: float = param(1.0, ge=0, doc="ω_L: weight of the route length [per m]")
-    w_obs: float = param(10.0, ge=0, doc="route length inside obstacles inflated by d_min_obs counts (1 + w_obs) "
-                                         "times (= expert mu_obs)")
+    w_obs: float = param(10.0, ge=0, default_from="expert.planner.mu_obs",
+                         doc="route length inside obstacles inflated by d_min_obs counts (1 + w_obs) times (null: "
+                             "the expert's mu_obs)")
     w_turn: float = param(20.0, ge=0, doc="ω_T: weight of J_turn = Σ|heading change| at targets [m per rad]")
     w_cross: float = param(100.0, ge=0, doc="ω_C: weight of J_cross = crossings (self and with other UAVs) [m each]")
     cost_reference: Literal["instance", "expert"] = param(

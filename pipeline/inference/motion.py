@@ -33,34 +33,16 @@ from numba import njit
 from scipy import sparse
 
 from pipeline.control.context import MotionContext
-from pipeline.control.field import R_DEPOT, R_DMIN, R_DMINOBS, R_DSAT, R_KATT, R_V, R_VMAX, field_at
-from pipeline.control.field import field_params as _field_params
+from pipeline.control.field import R_DEPOT, R_DMIN, R_DMINOBS, R_DSAT, R_KATT, R_V, R_VMAX, field_at, field_params
 from pipeline.control.filters import LagModel
 from pipeline.inference.belief import LevelRecord, _score_rows, _select, score
 from pipeline.inference.config import MotionLevelConfig
 from pipeline.inference.lexicon import Lexicon
 from pipeline.symbols.motion import parse_motion_word
 
-__all__ = ["MotionContext", "MotionChoice", "MotionLevel", "MOTION_FEATURES", "field_params"]
+__all__ = ["MotionContext", "MotionChoice", "MotionLevel", "MOTION_FEATURES"]
 
 MOTION_FEATURES = ("v", "abs_psi_dot", "rho", "d_obs_min", "d_uav_min")
-
-
-def field_params(instance, expert_cfg=None) -> np.ndarray:
-    """The field parameters of the motion primitives for ``instance``: the expert's RF gains (defaults of
-    :class:`~pipeline.expert.config.ExpertConfig` unless ``expert_cfg``), so a letter with gain 1 and the
-    cruise speed commands exactly the expert's field."""
-    global _EXPERT_DEFAULT
-    if expert_cfg is None:
-        if _EXPERT_DEFAULT is None:   # built once: validating a config dataclass costs ~2 ms
-            from pipeline.expert.config import ExpertConfig
-
-            _EXPERT_DEFAULT = ExpertConfig()
-        expert_cfg = _EXPERT_DEFAULT
-    return _field_params(instance, expert_cfg)
-
-
-_EXPERT_DEFAULT = None
 
 
 @dataclass(eq=False)
@@ -254,9 +236,11 @@ def _motion_J(feats, cands, proto, scale, cost, c_hat, invalid, tau, kappa):
 
 
 class MotionLevel:
-    def __init__(self, lex: Lexicon, config: MotionLevelConfig, rule: str, model: LagModel, P0: np.ndarray):
+    def __init__(self, lex: Lexicon, config: MotionLevelConfig, rule: str, model: LagModel, P0: np.ndarray,
+                 field=None):
         self.lex, self.cfg, self.rule = lex, config, rule
         self.model, self.P0 = model, P0
+        self.field = field   # the RF field's gains (an ExpertConfig): the primitives command the expert's field
         wm = lex.wm
         self.words = wm.dictionary("letter")["word"].to_list()
         self.K = len(self.words)
@@ -422,7 +406,7 @@ class MotionLevel:
         empty = pl.DataFrame(schema={"uav_id": pl.Int32, "candidate": pl.Int32, "word": pl.Utf8})
         if not self.available or not any(decision.routes):
             return LevelRecord("motion", empty, float("nan"), float("nan"))
-        par = field_params(inst)
+        par = field_params(inst, self.field)
         depot = np.asarray(inst.depot, dtype=np.float64)
         flying = [q for q, r in enumerate(decision.routes) if r]
         others = np.column_stack([np.repeat(depot[None, :], len(flying), 0), np.zeros((len(flying), 3))])

@@ -11,16 +11,18 @@ motion level (used by :mod:`pipeline.control.simulator`).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from pipeline.inference.belief import LevelRecord, select, total_abnormality
+from pipeline.control.field import field_params
 from pipeline.control.filters import LagModel
+from pipeline.expert.config import ExpertConfig
+from pipeline.inference.belief import LevelRecord, select, total_abnormality
 from pipeline.inference.config import PlannerConfig
 from pipeline.inference.lexicon import Lexicon
 from pipeline.inference.mission import MissionScorer, mission_candidates, q_candidates, score_allocations
-from pipeline.inference.motion import MotionChoice, MotionContext, MotionLevel, field_params
+from pipeline.inference.motion import MotionChoice, MotionContext, MotionLevel
 from pipeline.inference.route import RouteScorer, choose_route
 from pipeline.inference.scene import Scene, letter_centres
 from pipeline.inference.tours import insertion_deltas, insertions, tour_length
@@ -53,15 +55,18 @@ class Decision:
 class Planner:
     """Online planner over one world model. ``plan``, ``on_new_target`` and ``motion_step`` are the API."""
 
-    def __init__(self, world_model: WorldModel, config: PlannerConfig | None = None):
+    def __init__(self, world_model: WorldModel, config: PlannerConfig | None = None,
+                 field_config: ExpertConfig | None = None):
         self.wm = world_model
         self.config = config or PlannerConfig()
+        # the RF field its motion primitives command (the stages pass params.yaml's expert.planner)
+        self.field = field_config or ExpertConfig()
         self.lex = Lexicon(world_model)
         self.centres = letter_centres(self.lex.grid)
         fc = self.config.filter
         self.model = LagModel(fc.tau_v, fc.q_acc)
         P0 = np.diag([fc.init_pos_sigma ** 2] * 3 + [fc.init_vel_sigma ** 2] * 3)
-        self.motion = MotionLevel(self.lex, self.config.motion, self.config.rule, self.model, P0)
+        self.motion = MotionLevel(self.lex, self.config.motion, self.config.rule, self.model, P0, self.field)
 
     # ----------------------------------------------------------------------------------------- plan
     def plan(self, instance: MissionInstance, rng: np.random.Generator | None = None) -> Decision:
@@ -245,8 +250,4 @@ class Planner:
 
     def field_params(self, instance: MissionInstance) -> np.ndarray:
         """The attractive/repulsive field its motion primitives use on ``instance`` (the expert's RF gains)."""
-        return field_params(instance)
-
-    def with_config(self, **changes) -> "Planner":
-        """A planner on the same world model with some top-level config fields replaced."""
-        return Planner(self.wm, replace(self.config, **changes))
+        return field_params(instance, self.field)

@@ -49,7 +49,7 @@ class RouteScorer:
     def __init__(self, lex: Lexicon, scene: Scene, config: RouteLevelConfig):
         self.lex, self.scene, self.cfg = lex, scene, config
         self.eps = lex.wm.config.rotation_eps
-        self.C = scene.D + config.w_obs * scene.O
+        self.C = scene.leg_cost(config.w_obs)
         self._sup: dict[int, tuple[Support, np.ndarray]] = {}
 
     def symbols(self, orders) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -134,7 +134,7 @@ def route_candidates(lex: Lexicon, scene: Scene, group: np.ndarray, sup: Support
     """Candidate orders of ``group`` (target ids), deduplicated."""
     out: dict[tuple, tuple[np.ndarray, str]] = {}
     group = np.asarray(group, dtype=np.int64)
-    C = scene.D + config.w_obs * scene.O          # nearest-neighbour steps avoid obstacle-crossing legs
+    C = scene.leg_cost(config.w_obs)          # nearest-neighbour steps avoid obstacle-crossing legs
     if config.n_words and len(sup.ids):
         top = sup.ids[np.argsort(-sup.log_p[1:], kind="stable")[: config.n_words]]
         tl = scene.letters[group]

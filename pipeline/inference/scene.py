@@ -4,10 +4,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from numba import njit
 
-from pipeline.expert.objective import obstacle_matrix
+from pipeline.geometry import obstacle_matrix
 from pipeline.scenarios import MissionInstance
 
 __all__ = ["Scene", "letter_centres"]
@@ -16,7 +15,7 @@ __all__ = ["Scene", "letter_centres"]
 @njit(cache=True)
 def _inside_from(p, nodes, circles, margin):
     """Length of each segment p → nodes[i] inside the circles inflated by ``margin`` (summed over circles):
-    the one new row of :func:`pipeline.expert.objective.obstacle_matrix` (same chord formula)."""
+    the one new row of :func:`pipeline.geometry.obstacle_matrix` (same chord formula)."""
     out = np.zeros(nodes.shape[0])
     for i in range(nodes.shape[0]):
         dx, dy = nodes[i, 0] - p[0], nodes[i, 1] - p[1]
@@ -61,8 +60,12 @@ class Scene:
     def n(self) -> int:
         return self.D.shape[0] - 1
 
+    def leg_cost(self, w_obs: float) -> np.ndarray:
+        """The obstacle-aware leg cost ``D + w_obs · O`` (:func:`pipeline.geometry.leg_costs` on this scene)."""
+        return self.D + w_obs * self.O
+
     @classmethod
-    def build(cls, instance: MissionInstance, grid) -> "Scene":
+    def build(cls, instance: MissionInstance, grid) -> Scene:
         nodes = instance.nodes[:, :2]
         D = instance.distance_matrix()
         O = obstacle_matrix(nodes, instance.static_obstacles, instance.d_min_obs)
@@ -71,7 +74,7 @@ class Scene:
         theta = np.arctan2(xy[:, 1], xy[:, 0])
         return cls(instance, D, O, xy, letters, theta)
 
-    def with_target(self, instance: MissionInstance, grid) -> "Scene":
+    def with_target(self, instance: MissionInstance, grid) -> Scene:
         """The scene of ``instance`` = this scene's instance with one target appended (id N+1), extended by
         one row and column instead of being rebuilt (the new-target path must stay well under 1 ms)."""
         n1 = self.D.shape[0]

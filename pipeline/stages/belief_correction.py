@@ -90,8 +90,8 @@ def main() -> None:
     fitted = hasattr(model, "cluster_centers_")
     if not fitted or seg.height == 0:
         write_table(pl.DataFrame(schema=BELIEF_COLUMNS), TABLE, "belief")
-        write_json({"headline": {"n_experiments": 0, "n_windows": 0, "n_experiments_truth": 0}, "protocol": cfg.protocol,
-                    "online_update": cfg.online_update, "order": [], "experiments": [],
+        write_json({"headline": {"n_experiments": 0, "n_windows": 0, "n_experiments_truth": 0},
+                    "protocol": cfg.protocol, "online_update": cfg.online_update, "order": [], "experiments": [],
                     "ablation_online_update": []}, DETAILS)
         for key, p in fig.items():
             F.note_figure(p, f"{key}: no real flights with letters")

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import yaml
 
-from pipeline.config import load_params
 from pipeline.errors import ConfigError
+from pipeline.params import load_params, sources
 
 PARAMS_FILE = "params.yaml"  # the one source of knobs DVC tracks (tests may point it elsewhere)
 DVC_FILE = "dvc.yaml"        # the one place a stage's inputs and outputs are declared
@@ -22,10 +22,33 @@ TIMINGS = Path("reports/timings")
 
 
 def setup(stage: str, sections: tuple[str, ...]):
-    """Configure logging and load the stage's params sections."""
+    """Configure logging and load the stage's params sections (after checking that its dvc.yaml entry tracks
+    them: :func:`missing_params`)."""
     logging.basicConfig(level=logging.INFO, format=f"%(asctime)s {stage} %(levelname)s %(message)s",
                         stream=sys.stderr)
+    missing = missing_params(stage, sections)
+    if missing:
+        raise ConfigError(f"{DVC_FILE}: stage {stage!r} reads params section(s) {', '.join(missing)} that its "
+                          "`params:` do not list (a change there would not re-run it)")
     return load_params(PARAMS_FILE, sections=sections)
+
+
+def _entry(stage: str) -> tuple[Path, dict]:
+    path = Path(DVC_FILE) if Path(DVC_FILE).is_file() else _ROOT_DVC
+    entry = (yaml.safe_load(path.read_text()) or {}).get("stages", {}).get(stage)
+    if entry is None:
+        raise ConfigError(f"{path}: no stage {stage!r}")
+    return path, entry
+
+
+def missing_params(stage: str, sections: tuple[str, ...]) -> list[str]:
+    """The params sections a stage loading ``sections`` reads that its dvc.yaml ``params`` do not track. A section
+    listed whole brings the sections it takes values from (:func:`pipeline.params.sources`: ``vehicle`` for
+    ``expert``); a section listed key by key (``features.window_s``) is the stage's own choice of keys."""
+    listed = [str(p) for p in _entry(stage)[1].get("params") or ()]
+    whole = [s for s in sections if s in listed]
+    need = set(sections).union(*(sources(s) for s in whole))
+    return sorted(s for s in need if s not in listed and not any(p.startswith(s + ".") for p in listed))
 
 
 @dataclass(frozen=True)
@@ -54,10 +77,7 @@ class StageIO:
 
 def stage_io(stage: str) -> StageIO:
     """The ``dvc.yaml`` entry of ``stage`` (the working directory's dvc.yaml, else the repository's)."""
-    path = Path(DVC_FILE) if Path(DVC_FILE).is_file() else _ROOT_DVC
-    entry = (yaml.safe_load(path.read_text()) or {}).get("stages", {}).get(stage)
-    if entry is None:
-        raise ConfigError(f"{path}: no stage {stage!r}")
+    _, entry = _entry(stage)
 
     def names(items):
         return tuple(i if isinstance(i, str) else next(iter(i)) for i in items or ())

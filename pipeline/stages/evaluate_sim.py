@@ -23,9 +23,9 @@ from pipeline.evaluation.summary import (
     by_n,
     compare,
     headline,
-    new_target_delta,
     latency_summary,
     metric_files,
+    new_target_delta,
     planner_row,
     plot_tables,
 )

@@ -19,6 +19,7 @@ from pipeline.io import iter_parts, read_table, write_table
 from pipeline.stages.common import setup, source_arg, stage_io
 from pipeline.symbols.features import flight_features, sim_features
 
+
 def _optional(path: Path, name: str) -> pl.DataFrame | None:
     return read_table(path, name) if path.exists() else None
 

@@ -20,7 +20,6 @@ from pipeline.stages.common import setup, stage_io
 from pipeline.worldmodel import WorldModel
 
 
-
 def main() -> None:
     p = setup("qlearning", ("qlearning", "expert", "worldmodel"))
     io = stage_io("qlearning")

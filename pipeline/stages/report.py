@@ -24,12 +24,12 @@ from pipeline.evaluation.simulated import mission_seed, new_target_for
 from pipeline.evaluation.summary import metric_files
 from pipeline.inference import Planner
 from pipeline.io import read_table, scan_table
+from pipeline.reports.ablation_report import ablation_section, level_sentence
+from pipeline.reports.claims import ClaimInputs, claims
 from pipeline.reports.common import PLANNER_LABELS
 from pipeline.reports.figures import WORLDMODEL_FIGURES
 from pipeline.reports.planner import decision_figure
 from pipeline.reports.real_report import real_section
-from pipeline.reports.ablation_report import ablation_section, level_sentence
-from pipeline.reports.claims import ClaimInputs, claims
 from pipeline.reports.report import (
     Figure,
     Table,
@@ -43,9 +43,9 @@ from pipeline.reports.report import (
 )
 from pipeline.reports.sim_figures import (
     abnormality_figure,
-    fig4_tables,
     by_n_figure,
     closest_approach,
+    fig4_tables,
     filters_figure,
     new_target_figure,
     rmse_figure,
@@ -55,7 +55,6 @@ from pipeline.reports.sim_figures import (
 from pipeline.scenarios import missions_from_tables
 from pipeline.stages.common import TIMINGS, setup, stage_io
 from pipeline.worldmodel import WorldModel
-
 
 
 def _log(logs: pl.DataFrame, mid: int, planner: str) -> pl.DataFrame:
@@ -97,7 +96,7 @@ def _closest_approach_decision(planner, d, m, log: pl.DataFrame):
 
 
 def main() -> None:
-    p = setup("report", ("evaluate_sim", "planner"))
+    p = setup("report", ("evaluate_sim", "planner", "expert"))
     ev = p.evaluate_sim
     io = stage_io("report")
     FIG = io.out("fig02_ga_rf_solution.png").parent
@@ -148,7 +147,7 @@ def main() -> None:
         )
     logged = sorted(set(logs["mission_id"].to_list()), key=lambda i: -ms[i].n_targets)
     if logged:
-        planner = Planner(WorldModel.load("models/worldmodel"), p.planner)
+        planner = Planner(WorldModel.load("models/worldmodel"), p.planner, p.expert.planner)
         m = ms[logged[0]]
         d = planner.plan(m)
         flown = _log(logs, m.mission_id, f"proposed/{ev.filters[0]}")
@@ -165,7 +164,8 @@ def main() -> None:
                 f"panel: {mtitle or 'the first take-off decision'}); the selected one in red. Applied: "
                 f"{p.planner.rule_text()}. In this decision: {facts}. Chosen: {d.n_used} UAVs, Δ mission "
                 f"{d.delta['mission']:.2f}, route {d.delta['route']:.2f}. Over every closed-loop motion decision "
-                f"({ev.filters[0].upper()}): Δ flat in {fmt(100 * flat['mean'], 1) if flat.get('mean') is not None else '–'} "
+                f"({ev.filters[0].upper()}): Δ flat in "
+                f"{fmt(100 * flat['mean'], 1) if flat.get('mean') is not None else '–'} "
                 f"% of the decisions per flight (mean), the least Δ executed in "
                 f"{fmt(100 * arg['mean'], 1) if arg.get('mean') is not None else '–'} %. Paper: the least abnormal "
                 "candidate is executed.",

@@ -45,7 +45,7 @@ LEVELS = ("division", "route", "motion", "completion")
 
 
 def main() -> None:
-    p = setup("success_rate", ("success_rate", "planner", "simulation"))
+    p = setup("success_rate", ("success_rate", "planner", "simulation", "expert"))
     cfg = p.success_rate
     io = stage_io("success_rate")
     fig = {k: io.out(v) for k, v in FIG.items()}
@@ -57,7 +57,7 @@ def main() -> None:
     samples = read_table(io.dep("flights/samples"), "samples")
     missions = read_table(io.dep("missions.parquet"), "missions").filter(pl.col("split") == "train")
     frame = model_frame(missions, read_table(io.dep("targets.parquet"), "targets"))
-    planner = Planner(WorldModel.load(io.dep("models/worldmodel")), p.planner)
+    planner = Planner(WorldModel.load(io.dep("models/worldmodel")), p.planner, p.expert.planner)
     fc = dataclasses.replace(p.planner.filter, kind=cfg.filter)
     rows, layouts = [], []
     for i, exp in enumerate(sorted(flights["experiment_id"].unique().to_list())):
@@ -174,7 +174,8 @@ def _figures(table, layouts, paths, scores, config, fig: dict) -> None:
     if layouts:
         exp, inst, moved, routes = layouts[0]
         F.layout_figure(inst.depot, inst.targets, moved.targets, routes,
-                        f"{exp}: targets rotated {config.rotation_deg:g}°, radius ×{config.radial_scale:g} (model frame)",
+                        f"{exp}: targets rotated {config.rotation_deg:g}°, "
+                        f"radius ×{config.radial_scale:g} (model frame)",
                         fig["layout"])
     else:
         F.note_figure(fig["layout"], "no experiment with targets")

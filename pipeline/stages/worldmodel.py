@@ -16,7 +16,6 @@ from pipeline.stages.common import setup, stage_io
 from pipeline.worldmodel import Demonstrations, WorldModel, headline, summary
 
 
-
 def main() -> None:
     cfg = setup("worldmodel", ("worldmodel",)).worldmodel
     io = stage_io("worldmodel")

@@ -8,7 +8,7 @@ import importlib
 _EXPORTS = {
     "GNGConfig": "gng", "GrowingNeuralGas": "gng", "load_gng": "gng", "save_gng": "gng",
     "FeatureConfig": "features", "sim_features": "features", "flight_features": "features",
-    "SIM_FEATURES": "features", "REAL_FEATURES": "features", "group_reduce": "features",
+    "SIM_FEATURES": "features", "REAL_FEATURES": "features",
     "SpatialGrid": "spatial", "mission_word": "mission", "mission_phrase": "mission", "context_key": "mission",
     "route_word": "route", "rotation_sense": "route", "motion_word": "motion",
 }

@@ -42,9 +42,10 @@ import numpy as np
 import polars as pl
 
 from pipeline.config import check, param
+from pipeline.reduce import group_reduce, same_group
 from pipeline.schemas import polars_schema
 
-__all__ = ["FeatureConfig", "sim_features", "flight_features", "empty_segments", "group_reduce", "SIM_FEATURES",
+__all__ = ["FeatureConfig", "sim_features", "flight_features", "empty_segments", "SIM_FEATURES",
            "REAL_FEATURES"]
 
 SIM_FEATURES = ("v", "psi_dot", "kappa", "rho", "d_obs_min", "d_uav_min")
@@ -72,7 +73,7 @@ class FeatureConfig:
     def __post_init__(self):
         check(self)
 
-    def resolved(self, scenarios=None, expert=None) -> "FeatureConfig":
+    def resolved(self, scenarios=None, expert=None) -> FeatureConfig:
         """The clips that are null derived from a :class:`ScenarioConfig` and an :class:`ExpertConfig` (the
         default ones when not given), so they follow the expert's influence distances."""
         if self.d_clip_obs is not None and self.d_clip_uav is not None:
@@ -94,18 +95,6 @@ def empty_segments() -> pl.DataFrame:
 # --------------------------------------------------------------------------------------------- helpers
 def _wrap(a: np.ndarray) -> np.ndarray:
     return np.mod(a + np.pi, 2 * np.pi) - np.pi
-
-
-def _same_group(*keys: np.ndarray) -> np.ndarray:
-    """``out[i]`` is True when row i belongs to the same group as row i-1 (rows sorted by keys)."""
-    n = len(keys[0])
-    out = np.zeros(n, dtype=bool)
-    if n > 1:
-        same = np.ones(n - 1, dtype=bool)
-        for k in keys:
-            same &= k[1:] == k[:-1]
-        out[1:] = same
-    return out
 
 
 def _course_increments(t, vx, vy, prev_ok: np.ndarray, v_eps: float):
@@ -162,7 +151,7 @@ def _uav_distance(m: np.ndarray, u: np.ndarray, t: np.ndarray, xyz: np.ndarray, 
     out = np.full(n, np.inf)
     if n == 0:
         return out
-    new = ~_same_group(m, u)
+    new = ~same_group(m, u)
     gstart = np.flatnonzero(new)
     gend = np.r_[gstart[1:], n]                       # exclusive
     gid = np.cumsum(new) - 1
@@ -211,41 +200,6 @@ def _uav_distance(m: np.ndarray, u: np.ndarray, t: np.ndarray, xyz: np.ndarray, 
     return out
 
 
-def group_reduce(df: pl.DataFrame, keys: list[str], aggs: dict[str, tuple[str, str]]) -> pl.DataFrame:
-    """Deterministic group-by: a stable sort by ``keys``, then numpy ``reduceat`` over contiguous groups.
-
-    ``aggs``: output name -> (column, op), op in sum | mean | min | max | std (population) | count.
-    Polars' parallel hash aggregation may add floats in a different order from run to run; this does
-    not, so outputs are byte-identical. NaN values propagate (filter them before)."""
-    keys = list(keys)
-    d = df.sort(keys, maintain_order=True)
-    if d.height == 0:
-        return d.select(keys).with_columns([pl.lit(None, dtype=pl.Float64).alias(n) for n in aggs]).head(0)
-    starts = np.flatnonzero(~_same_group(*[d[k].to_numpy() for k in keys]))
-    counts = np.diff(np.r_[starts, d.height])
-    out = {k: d[k].gather(starts) for k in keys}
-    for name, (col, op) in aggs.items():
-        if op == "count":
-            out[name] = pl.Series(name, counts, dtype=pl.Int64)
-            continue
-        v = d[col].cast(pl.Float64).to_numpy()
-        if op in ("sum", "mean", "std"):
-            r = np.add.reduceat(v, starts)
-            if op != "sum":
-                r = r / counts
-            if op == "std":
-                dev = (v - np.repeat(r, counts)) ** 2
-                r = np.sqrt(np.add.reduceat(dev, starts) / counts)
-        elif op == "min":
-            r = np.minimum.reduceat(v, starts)
-        elif op == "max":
-            r = np.maximum.reduceat(v, starts)
-        else:
-            raise ValueError(f"group_reduce: unknown op {op!r}")
-        out[name] = pl.Series(name, r, dtype=pl.Float64)
-    return pl.DataFrame(out)
-
-
 def _finish(df: pl.DataFrame) -> pl.DataFrame:
     for c, dt in _SEG_SCHEMA.items():
         if c not in df.columns:
@@ -285,7 +239,7 @@ def sim_features(trajectories: pl.DataFrame, missions: pl.DataFrame, obstacles: 
     m, u = tr["mission_id"].to_numpy(), tr["uav_id"].to_numpy()
     t, x, y, z = (tr[c].to_numpy().astype(np.float64) for c in ("t", "x", "y", "z"))
     vx, vy, vz = (tr[c].to_numpy().astype(np.float64) for c in ("vx", "vy", "vz"))
-    dt, dpsi = _course_increments(t, vx, vy, _same_group(m, u), config.v_eps)
+    dt, dpsi = _course_increments(t, vx, vy, same_group(m, u), config.v_eps)
     ua, ur = tr["u_att"].to_numpy(), tr["u_rep"].to_numpy()
     obstacles = obstacles.with_columns(pl.col("mission_id").cast(pl.Int64)).join(keep, on="mission_id", how="semi")
     d_obs = _obstacle_distance(m, t, x, y, obstacles, config.chunk_rows)
@@ -326,7 +280,7 @@ def flight_features(samples: pl.DataFrame | None, config: FeatureConfig = Featur
     t = s["t"].to_numpy().astype(np.float64)
     vel = [s[c].to_numpy().astype(np.float64) for c in ("vx", "vy", "vz")]  # nulls become NaN
     ok = s["valid"].to_numpy().astype(bool) & np.all(np.isfinite(np.column_stack(vel)), axis=1) & np.isfinite(t)
-    prev_ok = _same_group(f)
+    prev_ok = same_group(f)
     prev_ok[1:] &= ok[1:] & ok[:-1]
     vx, vy, vz = (np.where(ok, v, 0.0) for v in vel)
     dt, dpsi = _course_increments(t, vx, vy, prev_ok, config.real_v_eps)

@@ -26,10 +26,10 @@ space. :meth:`GrowingNeuralGas.to_model_space` applies the stored scaling.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from numbers import Integral, Real
 from pathlib import Path
-from typing import Optional, Sequence
 
 import numpy as np
 import polars as pl
@@ -41,8 +41,7 @@ from pipeline.config import check, param
 from pipeline.errors import ConfigError, SchemaError
 from pipeline.io import read_npz, write_npz
 from pipeline.schemas import schema
-from pipeline.symbols._gng_kernels import (assign_and_sum, gng_pass, nearest_node,
-                                           squared_distances, two_nearest)
+from pipeline.symbols._gng_kernels import assign_and_sum, gng_pass, nearest_node, squared_distances, two_nearest
 
 __all__ = ["GNGConfig", "GrowingNeuralGas", "save_gng", "load_gng", "quantisation_error", "fit_letters", "fit_sample",
            "add_letters", "SKLEARN_EXPECTED_FAILED_CHECKS"]
@@ -119,7 +118,7 @@ class GNGConfig:
     def __post_init__(self):
         check(self)
 
-    def estimator(self, source: str = "sim") -> "GrowingNeuralGas":
+    def estimator(self, source: str = "sim") -> GrowingNeuralGas:
         """A standardising :class:`GrowingNeuralGas` for ``source`` ('sim' or 'real')."""
         if source not in ("sim", "real"):
             raise ConfigError(f"gng: source {source!r}, expected 'sim' or 'real'")
@@ -566,7 +565,7 @@ _FITTED_SCALARS = ("n_nodes_", "n_signals_", "n_iter_", "n_refine_", "quantisati
 _STATE = ("_nodes", "_error", "_ages", "_state")
 
 
-def save_gng(model: GrowingNeuralGas, path: str | Path, feature_names: Optional[Sequence[str]] = None) -> Path:
+def save_gng(model: GrowingNeuralGas, path: str | Path, feature_names: Sequence[str] | None = None) -> Path:
     """Write ``model`` (hyper-parameters, fitted attributes and the training state needed by ``partial_fit``)
     to ``path`` as ``.npz`` without pickled objects. An unfitted model is written with ``fitted = False``."""
     rs = model.random_state

@@ -12,7 +12,7 @@ string forms are canonical.
 """
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 import polars as pl
 

@@ -9,7 +9,7 @@ the dominant primitives of the leg and drops short transients.
 """
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import polars as pl

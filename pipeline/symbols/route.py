@@ -9,7 +9,7 @@ line) when ``|2A| <= eps · Σ r_i²`` with r_i the targets' distances to the de
 """
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import polars as pl

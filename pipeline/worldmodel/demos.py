@@ -10,14 +10,14 @@ Input types (what :meth:`pipeline.worldmodel.WorldModel.fit` takes):
 from __future__ import annotations
 
 import itertools
+from collections.abc import Iterable
 from dataclasses import dataclass
-from typing import Iterable
 
 import numpy as np
 import polars as pl
 
 from pipeline.batches import GroupSpill
-from pipeline.symbols.features import group_reduce
+from pipeline.reduce import group_reduce
 from pipeline.symbols.mission import mission_phrases, mission_words
 from pipeline.symbols.motion import motion_words
 from pipeline.symbols.route import route_words

@@ -28,21 +28,20 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Iterable
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 import numpy as np
 import polars as pl
-import pyarrow.parquet as pq
 from scipy import sparse
 
 from pipeline.batches import BATCH_ROWS, key_batches, n_rows, row_batches
-
 from pipeline.errors import SchemaError
 from pipeline.io import read_npz, read_table, write_json, write_npz, write_table
+from pipeline.reduce import group_reduce
 from pipeline.schemas import polars_schema, schema
-from pipeline.symbols.features import group_reduce
 from pipeline.symbols.mission import context_key, mission_word, nbucket_key
 from pipeline.symbols.motion import motion_word
 from pipeline.symbols.route import route_word
@@ -224,7 +223,7 @@ class WorldModel:
     # ----------------------------------------------------------------------------------------- fit
     @classmethod
     def fit(cls, demonstrations: Demonstrations, letters: pl.DataFrame | str | Path | None,
-            config: WorldModelConfig = WorldModelConfig()) -> "WorldModel":
+            config: WorldModelConfig | None = None) -> WorldModel:
         """Learn the model from expert demonstrations.
 
         ``demonstrations``: :class:`Demonstrations` (missions, targets, plans tables).
@@ -232,6 +231,7 @@ class WorldModel:
         (``data/symbols/segments_sim.parquet``: read in batches of whole missions, bounded memory; the same
         model), or None — the motion and letter levels then hold only ∅.
         """
+        config = config or WorldModelConfig()
         if isinstance(letters, (str, Path)):
             letters = Path(letters)
             batches = key_batches(letters, "segments", "mission_or_flight_id", columns=LETTER_COLUMNS)
@@ -241,7 +241,7 @@ class WorldModel:
         return cls.from_symbols(sym, config, input_hash(demonstrations, letters, config))
 
     @classmethod
-    def from_symbols(cls, sym: SymbolTables, config: WorldModelConfig, digest: str = "") -> "WorldModel":
+    def from_symbols(cls, sym: SymbolTables, config: WorldModelConfig, digest: str = "") -> WorldModel:
         m, t, g = sym.missions, sym.tours, sym.legs
         occurrences = {"nbucket": m["nbucket"], "q_used": m["q_used_word"], "context": m["context"],
                        "phrase": m["phrase"], "mission": t["mission_word"], "route": t["route_word"],
@@ -390,7 +390,7 @@ class WorldModel:
         return d
 
     @classmethod
-    def load(cls, directory: str | Path) -> "WorldModel":
+    def load(cls, directory: str | Path) -> WorldModel:
         d = Path(directory)
         try:
             meta = json.loads((d / "meta.json").read_text())
@@ -413,7 +413,7 @@ class WorldModel:
         keep = {k: v for k, v in meta.items() if k not in ("levels", "pairs", "sizes")}
         return cls(config, dicts, pairs, costs, keep)
 
-    def flattened(self, scope: str = "dictionary") -> "WorldModel":
+    def flattened(self, scope: str = "dictionary") -> WorldModel:
         """The no-learning floors of the attribution: the same dictionaries and cost statistics with every
         frequency dropped, and every level's ids renumbered in word order (∅ stays 0) so that not even the order
         of the ids (by decreasing count in a fitted model) tells which symbols the expert used most.
@@ -462,7 +462,7 @@ class WorldModel:
                                                                                                       "stat")
         return WorldModel(self.config, dicts, pairs, costs, dict(self.meta, flat=scope))
 
-    def equals(self, other: "WorldModel") -> bool:
+    def equals(self, other: WorldModel) -> bool:
         """Same config, dictionaries, counts, costs and meta."""
         return (self.config == other.config and self.meta == other.meta
                 and all(self._dicts[k].equals(other._dicts[k]) for k in LEVELS)

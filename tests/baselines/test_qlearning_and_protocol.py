@@ -41,7 +41,8 @@ def qmodel(small_world, tmp_path_factory):
 
     def fit(windows=win):
         return train(
-            missions, _routes_of(out["plans"]), windows, wm, QLearningConfig(episodes=300), ECFG, np.random.default_rng(0)
+            missions, _routes_of(out["plans"]), windows, wm, QLearningConfig(episodes=300), ECFG,
+            np.random.default_rng(0)
         )
 
     model = fit()

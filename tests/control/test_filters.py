@@ -79,11 +79,11 @@ def test_systematic_resample_matches_filterpy(monkeypatch):
     from filterpy.monte_carlo import resampling
 
     rng = np.random.default_rng(0)
-    for trial in range(20):
+    for _trial in range(20):
         w = rng.random(50) ** 4
         w /= w.sum()
         u = float(rng.random())
-        monkeypatch.setattr(resampling, "random", lambda: u)
+        monkeypatch.setattr(resampling, "random", lambda u=u: u)
         np.testing.assert_array_equal(systematic_resample(w, u), resampling.systematic_resample(w))
 
 

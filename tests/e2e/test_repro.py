@@ -310,7 +310,8 @@ def test_a_real_mavlink_log_and_a_real_mocap_table_through_both_stages(dropped_i
     repo, ran, real = dropped_in
     assert real and ran == FLIGHT_SIDE
     flights = {r["experiment_id"]: r for r in json.loads((repo / "reports/ingest.json").read_text())["files"]}
-    real_json = {e["experiment_id"]: e for e in json.loads((repo / "reports/eval/real.json").read_text())["experiments"]}
+    real_json = {e["experiment_id"]: e
+                 for e in json.loads((repo / "reports/eval/real.json").read_text())["experiments"]}
     tl = next(e for k, e in real_json.items() if k.startswith("pixhawk"))
     assert tl["formats"] == "tlog" and tl["targets"] == "mission" and tl["n_targets"] == 2 and tl["pilot_allocation"]
     for key in ("route", "route_flown", "completion", "duration_s"):

@@ -14,9 +14,9 @@ import polars as pl
 import pytest
 import yaml
 
-from pipeline.reports.markdown import Markdown, md_escape
 from pipeline.reports.claims import ClaimInputs
 from pipeline.reports.claims import claims as all_claims
+from pipeline.reports.markdown import Markdown, md_escape
 from pipeline.reports.real_report import real_section
 from pipeline.reports.report import Claim, Figure, Table, write_latency_page, write_page, write_report
 

@@ -18,7 +18,8 @@ def _valid(plan, n):
 def test_fewer_targets_than_uavs():
     inst = MissionInstance(depot=[0, 0, 50], targets=[[300, 0, 50], [0, 300, 50]], n_uavs=5, altitude=50)
     for objective in ("paper", "minsum", "minmax"):
-        plan = ExpertPlanner(CFG.__class__(**{**CFG.__dict__, "objective": objective})).solve(inst, np.random.default_rng(0))
+        plan = ExpertPlanner(CFG.__class__(**{**CFG.__dict__, "objective": objective})).solve(
+            inst, np.random.default_rng(0))
         _valid(plan, 2)
         assert len(plan.routes) == 5
 

@@ -4,7 +4,7 @@ import pytest
 
 from pipeline.expert import ExpertConfig, ExpertPlanner
 from pipeline.expert.localsearch import local_search, neighbours
-from pipeline.expert.objective import objective_params, encoded_route_lengths, total
+from pipeline.expert.objective import encoded_route_lengths, objective_params, total
 from pipeline.scenarios import MissionInstance, ScenarioConfig, generate_missions
 
 from .conftest import brute_force
@@ -60,7 +60,7 @@ def test_local_search_deltas_are_exact():
     """The objective the local search reports equals the one recomputed from scratch on its routes."""
     rng = np.random.default_rng(7)
     for objective in ("paper", "minsum", "minmax"):
-        for trial in range(5):
+        for _trial in range(5):
             n, Q = 30, 4
             xy = rng.uniform(0, 1000, (n + 1, 2))
             inst = MissionInstance(depot=xy[0], targets=xy[1:], n_uavs=Q)

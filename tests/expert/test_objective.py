@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from pipeline.expert.objective import obstacle_matrix, objective_params, segment_inside_length, total
+from pipeline.expert.objective import objective_params, total
+from pipeline.geometry import obstacle_matrix, segment_inside_length
 
 
 def test_segment_inside_circle_lengths():

@@ -15,8 +15,8 @@ Anything else (another exception, a hang past the time bound, a partial file) is
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 

@@ -43,7 +43,8 @@ def test_seeded_fuzz_subset_gives_a_table_or_a_typed_error(seeds, tmp_path):
     the file, leaves no output, and takes under 20 s; benign edits parse."""
     counts = {"parsed": 0, "typed": 0}
     for k, seed_name, mutation in F.cases(seeds, 360, seed=7):
-        k, _, _, out = _bounded(lambda: F.run_case((seeds, k, seed_name, mutation, tmp_path, 7)), 20)
+        k, _, _, out = _bounded(lambda k=k, seed_name=seed_name, mutation=mutation:
+                                F.run_case((seeds, k, seed_name, mutation, tmp_path, 7)), 20)
         assert out.kind != "failure", (k, seed_name, mutation.name, out.detail)
         if mutation.benign:
             assert out.kind == "parsed", (k, seed_name, mutation.name, out.detail)
@@ -105,7 +106,8 @@ def test_airdata_units_round_trip(tmp_path, units, duration, rate, radius, perio
 @given(fmt=st.sampled_from(["dji_csv", "euroc", "tum", "ulog"]), **_traj)
 def test_local_and_geodetic_formats_round_trip(tmp_path, fmt, duration, rate, radius, period):
     t, pos, vel, yaw = W.circle(duration, rate, radius, period)
-    write = {"dji_csv": lambda p: W.write_dji(p, t, pos, vel, yaw), "euroc": lambda p: W.write_euroc(p, t, pos, vel, yaw),
+    write = {"dji_csv": lambda p: W.write_dji(p, t, pos, vel, yaw),
+             "euroc": lambda p: W.write_euroc(p, t, pos, vel, yaw),
              "tum": lambda p: W.write_tum(p, t, pos, yaw), "ulog": lambda p: W.write_ulog(p, t, pos, vel, yaw)}[fmt]
     f = write(tmp_path / f"log.{fmt}")
     fl = read_log(f, origin=W.ORIGIN if fmt == "dji_csv" else None)

@@ -7,8 +7,8 @@ import shutil
 
 import yaml
 
-from pipeline.flightlogs.config import IngestConfig
 from pipeline.flightlogs import ingest_cache
+from pipeline.flightlogs.config import IngestConfig
 from pipeline.flightlogs.ingest import output_paths, run_ingest
 from tests.flightlogs import writers as W
 from tests.flightlogs.tables import output_bytes

@@ -190,7 +190,7 @@ def test_a_wide_table_of_three_vehicles_is_three_flights_with_its_dropout_invali
     assert fl["flight_id"].to_list() == ["swarm/swarm.csv#CF1", "swarm/swarm.csv#CF2", "swarm/swarm.csv#CF3"]
     rep = {r.flight_id: r for r in res.report}
     assert rep["swarm/swarm.csv#CF3"].n_invalid_rows == 40 and rep["swarm/swarm.csv#CF1"].n_invalid_rows == 0
-    for k, fid in enumerate(fl["flight_id"].to_list()):
+    for k, _fid in enumerate(fl["flight_id"].to_list()):
         f = read_log(exp / "swarm.csv", table=TableSpec(columns=(("t", "T (Secs)"), ("x", "px"), ("y", "py"),
                                                                  ("z", "pz")), group=f"CF{k + 1}"))
         s = f.samples
@@ -251,8 +251,8 @@ def test_tables_with_units_separators_and_frames(tmp_path):
     t = np.arange(0.0, 10.0, 0.1)
     x, y, z = np.cos(t / 3), np.sin(t / 3), 1.0 + 0.1 * t
     semi = tmp_path / "lab.txt"
-    semi.write_text("time_ms;X(mm);Y(mm);Z(mm)\n" + "\n".join(f"{1000 * a:.0f};{1000 * b:.3f};{1000 * c:.3f};{1000 * d:.3f}"
-                                                                 for a, b, c, d in zip(t, x, y, z)) + "\n")
+    semi.write_text("time_ms;X(mm);Y(mm);Z(mm)\n" + "\n".join(
+        f"{1000 * a:.0f};{1000 * b:.3f};{1000 * c:.3f};{1000 * d:.3f}" for a, b, c, d in zip(t, x, y, z)) + "\n")
     ws = tmp_path / "pose.dat"
     ws.write_text("# recorded by a lab script\ntimestamp x y z qx qy qz qw\n" + "\n".join(
         f"{1700000000 + a:.3f} {b:.5f} {c:.5f} {d:.5f} 0 0 0 1" for a, b, c, d in zip(t, x, y, z)) + "\n")

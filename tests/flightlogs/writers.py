@@ -60,8 +60,10 @@ def write_dji(path: Path, t, pos, vel, yaw, units="m", origin=ORIGIN) -> Path:
     pl.DataFrame({
         "CUSTOM.date [local]": ["5/1/2024"] * t.size,
         "CUSTOM.updateTime": [s.replace("-", "/").replace("T", " ") for s in stamps],
-        "OSD.flyTime [s]": t, "OSD.latitude": lat, "OSD.longitude": lon, f"OSD.height [{units}]": (alt - origin[2]) / lf,
-        f"OSD.xSpeed [{su}]": vel[:, 1] / sf, f"OSD.ySpeed [{su}]": vel[:, 0] / sf, f"OSD.zSpeed [{su}]": -vel[:, 2] / sf,
+        "OSD.flyTime [s]": t, "OSD.latitude": lat, "OSD.longitude": lon,
+        f"OSD.height [{units}]": (alt - origin[2]) / lf,
+        f"OSD.xSpeed [{su}]": vel[:, 1] / sf, f"OSD.ySpeed [{su}]": vel[:, 0] / sf,
+        f"OSD.zSpeed [{su}]": -vel[:, 2] / sf,
         "OSD.yaw": (90.0 - np.degrees(yaw) + 180.0) % 360.0 - 180.0, "OSD.flycState": ["P-GPS"] * t.size,
     }).write_csv(path)
     return path
@@ -73,7 +75,8 @@ def write_euroc(path: Path, t, pos, vel, yaw, t0_ns: int = 1403636579758555392) 
     with open(path, "w") as fh:
         fh.write(EUROC_HEADER + "\n")
         for i in range(t.size):
-            vals = [pos[i, 0], pos[i, 1], pos[i, 2], w[i], x[i], y[i], z[i], vel[i, 0], vel[i, 1], vel[i, 2]] + [0.0] * 6
+            vals = ([pos[i, 0], pos[i, 1], pos[i, 2], w[i], x[i], y[i], z[i], vel[i, 0], vel[i, 1], vel[i, 2]]
+                    + [0.0] * 6)
             fh.write(f"{ns[i]}," + ",".join(f"{v:.9f}" for v in vals) + "\n")
     return path
 
@@ -117,7 +120,8 @@ MSG: std_msgs/Header
 {_HEADER_DEF}
 ================================================================================
 MSG: geometry_msgs/Pose
-{_POSE_DEF.replace('Point position', 'geometry_msgs/Point position').replace('Quaternion orientation', 'geometry_msgs/Quaternion orientation')}"""
+{_POSE_DEF.replace('Point position', 'geometry_msgs/Point position')
+          .replace('Quaternion orientation', 'geometry_msgs/Quaternion orientation')}"""
 
 
 def write_mcap(path: Path, t, pos, yaw, topic="/vio/pose", stamp0: float = 1700000000.0,

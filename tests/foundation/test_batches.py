@@ -8,8 +8,8 @@ import pytest
 from pipeline.batches import GroupSpill, key_batches, n_rows, row_batches
 from pipeline.errors import SchemaError
 from pipeline.io import TableParts, read_table, write_table
+from pipeline.reduce import group_reduce
 from pipeline.schemas import schema
-from pipeline.symbols.features import group_reduce
 
 
 def _segments(mission_sizes, seed=0) -> pl.DataFrame:

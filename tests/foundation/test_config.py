@@ -4,9 +4,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pipeline.config import load_params, merge
+from pipeline.config import merge
 from pipeline.errors import ConfigError
 from pipeline.expert import ExpertConfig
+from pipeline.params import load_params
 from pipeline.scenarios import ScenarioConfig
 
 ROOT = Path(__file__).resolve().parents[2]

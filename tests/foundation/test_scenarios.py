@@ -1,8 +1,15 @@
 import numpy as np
 import pytest
 
-from pipeline.scenarios import (MissionInstance, ScenarioConfig, generate_missions, missions_from_tables,
-                                missions_to_tables, n_bucket, read_tsplib)
+from pipeline.scenarios import (
+    MissionInstance,
+    ScenarioConfig,
+    generate_missions,
+    missions_from_tables,
+    missions_to_tables,
+    n_bucket,
+    read_tsplib,
+)
 
 
 def test_generated_missions_follow_the_distribution():

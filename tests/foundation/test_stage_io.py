@@ -43,51 +43,26 @@ def test_no_timing_output_is_declared():
     assert "timings" not in text and "latency" not in text
 
 
-def _imported_modules(module: str, root) -> set[str]:
-    """Every file of the ``pipeline`` package a stage module imports, directly or not (package ``__init__``
-    files included, imports inside functions too): what the stage's code is made of."""
-    import ast
-
-    def file_of(mod):
-        p = root.joinpath(*mod.split("."))
-        return p.with_suffix(".py") if p.with_suffix(".py").is_file() else (p / "__init__.py" if (p / "__init__.py").is_file() else None)
-
-    seen: dict[str, object] = {}
-    todo = [module]
-    while todo:
-        parts = todo.pop().split(".")
-        for i in range(1, len(parts) + 1):
-            mod = ".".join(parts[:i])
-            f = file_of(mod)
-            if f is None or mod in seen:
-                continue
-            seen[mod] = f
-            pkg = mod.split(".") if f.name == "__init__.py" else mod.split(".")[:-1]
-            for node in ast.walk(ast.parse(f.read_text())):
-                if isinstance(node, ast.Import):
-                    todo += [a.name for a in node.names if a.name.startswith("pipeline")]
-                elif isinstance(node, ast.ImportFrom):
-                    base = ".".join(pkg[: len(pkg) - node.level + 1] + ([node.module] if node.module else [])) \
-                        if node.level else node.module
-                    if base and base.startswith("pipeline"):
-                        todo += [base] + [f"{base}.{a.name}" for a in node.names]
-    return {f.relative_to(root).as_posix() for f in seen.values()}
-
-
 def test_every_stage_lists_every_pipeline_module_its_code_imports():
     """dvc.yaml deps cover the stage's whole import closure inside pipeline/, so editing any module a stage runs
     re-runs the stage (a file, or a directory the stage lists)."""
-    import re
+    from tools.dvc_deps import closure, stage_module
 
     root = common._ROOT_DVC.parent
     spec = yaml.safe_load(common._ROOT_DVC.read_text())
     for name, st in spec["stages"].items():
-        m = re.search(r"-m (\S+)", st["cmd"])
-        assert m, (name, st["cmd"])
         deps = [str(d) for d in st["deps"]]
-        missing = sorted(f for f in _imported_modules(m.group(1), root)
+        missing = sorted(f for f in closure(stage_module(st), root)
                          if f not in deps and not any(f.startswith(d.rstrip("/") + "/") for d in deps))
         assert not missing, (name, missing)
+
+
+def test_dvc_yaml_code_deps_are_what_the_tool_writes():
+    """Package folders where a stage uses most of a package, files elsewhere (tools/dvc_deps.py): dvc.yaml is
+    kept in step with the code by `python -m tools.dvc_deps`."""
+    from tools.dvc_deps import main
+
+    assert main(["--check"]) == 0
 
 
 def test_atomic_write_removes_what_a_killed_write_left(tmp_path):

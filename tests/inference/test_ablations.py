@@ -63,7 +63,7 @@ def planned(small_world, small_paths):
 
 def test_decision_shares_count_what_decided(planned):
     res, ms = planned
-    for name, rows in res.items():
+    for _name, rows in res.items():
         for r, m in zip(rows, ms):
             assert r["mission_id"] == m.mission_id and r["mission_n"] == 1
             assert r["route_n"] == r["n_uavs"] and r["motion_n"] == r["n_uavs"]

@@ -7,8 +7,15 @@ import math
 import numpy as np
 import pytest
 
-from pipeline.inference.belief import (kl_divergence, log_likelihood, log_posterior, score, select, surprise,
-                                       total_abnormality)
+from pipeline.inference.belief import (
+    kl_divergence,
+    log_likelihood,
+    log_posterior,
+    score,
+    select,
+    surprise,
+    total_abnormality,
+)
 
 
 def test_delta_on_three_symbols_equals_the_hand_value():

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pipeline.inference.lexicon import Lexicon, edit_distance_matrix, jaccard_matrix
-from pipeline.inference.tours import (insertion_deltas, letter_order, pad, route_symbols, self_crossings, two_opt)
+from pipeline.inference.tours import insertion_deltas, letter_order, pad, route_symbols, self_crossings, two_opt
 from pipeline.symbols.route import collapse_repeats, rotation_sense
 
 

@@ -29,8 +29,9 @@ def _circle(R=100.0, v=10.0, T=20.0, mission=0, uav=0):
 
 
 def _obstacles(rows):
-    return pl.DataFrame(rows, schema={"mission_id": pl.Int64, "obstacle_id": pl.Int32, "kind": pl.Utf8, "cx": pl.Float64,
-                                      "cy": pl.Float64, "r": pl.Float64, "vx": pl.Float64, "vy": pl.Float64},
+    return pl.DataFrame(rows, schema={"mission_id": pl.Int64, "obstacle_id": pl.Int32, "kind": pl.Utf8,
+                                      "cx": pl.Float64, "cy": pl.Float64, "r": pl.Float64, "vx": pl.Float64,
+                                      "vy": pl.Float64},
                         orient="row")
 
 
@@ -101,7 +102,8 @@ def test_obstacle_distances_static_and_moving():
                       (1, 0, "static", 0.0, 0.0, 1.0, 0.0, 0.0)])   # other mission: ignored
     seg = sim_features(tr, MISSIONS, obs, FeatureConfig(window_s=10.0, d_clip_obs=80.0))
     assert seg.height == 1 and seg["d_obs_min"][0] == pytest.approx(20.0)
-    seg2 = sim_features(tr, MISSIONS, obs.filter(pl.col("kind") == "dynamic"), FeatureConfig(window_s=1.0, d_clip_obs=500.0))
+    seg2 = sim_features(tr, MISSIONS, obs.filter(pl.col("kind") == "dynamic"),
+                        FeatureConfig(window_s=1.0, d_clip_obs=500.0))
     expected = [min(np.hypot(10 * s, 10 * s - 100) - 5 for s in (k, k + 0.5)) for k in range(10)]
     np.testing.assert_allclose(seg2["d_obs_min"], expected)
 
@@ -210,7 +212,7 @@ def test_vectorised_scale():
 
 
 def test_group_reduce_matches_polars_and_is_order_independent():
-    from pipeline.symbols.features import group_reduce
+    from pipeline.reduce import group_reduce
 
     rng = np.random.default_rng(5)
     df = pl.DataFrame({"k": rng.integers(0, 30, 2000), "s": rng.choice(["a", "b"], 2000), "v": rng.normal(size=2000)})

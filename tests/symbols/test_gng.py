@@ -11,9 +11,9 @@ from sklearn.metrics import adjusted_rand_score
 from pipeline.errors import ConfigError, SchemaError
 from pipeline.symbols import GNGConfig, GrowingNeuralGas, load_gng, save_gng
 from pipeline.symbols._gng_kernels import gng_pass
-from tests.symbols.gng_reference import gng_pass_reference
 from pipeline.symbols.gng import SKLEARN_EXPECTED_FAILED_CHECKS as EXPECTED_FAILED_CHECKS
 from pipeline.symbols.gng import quantisation_error
+from tests.symbols.gng_reference import gng_pass_reference
 
 
 def blobs(n_per=400, seed=0, dim=2, sep=10.0):

@@ -5,7 +5,6 @@ import numpy as np
 
 from pipeline.reports.figures import WORLDMODEL_FIGURES, aggregate_matrix, worldmodel_figures
 from pipeline.worldmodel import Demonstrations, WorldModel
-
 from tests.worldmodel.test_worldmodel import CFG, _tables
 
 

@@ -10,7 +10,6 @@ import polars as pl
 from pipeline.io import TableParts, read_table, write_table
 from pipeline.reports.figures import WORLDMODEL_FIGURES
 from pipeline.worldmodel import WorldModel
-
 from tests.conftest import ROOT
 from tests.worldmodel.test_worldmodel import PLANS, _tables
 
@@ -18,7 +17,8 @@ from tests.worldmodel.test_worldmodel import PLANS, _tables
 def _trajectories(targets: pl.DataFrame, speed=10.0, rate=2.0) -> pl.DataFrame:
     parts = []
     for m, uavs in PLANS.items():
-        xy = {int(r["target_id"]): (r["x"], r["y"]) for r in targets.filter(pl.col("mission_id") == m).iter_rows(named=True)}
+        xy = {int(r["target_id"]): (r["x"], r["y"])
+              for r in targets.filter(pl.col("mission_id") == m).iter_rows(named=True)}
         for u, order in uavs.items():
             pts = [(0.0, 0.0)] + [xy[t] for t in order] + [(0.0, 0.0)]
             t0 = 0.0
@@ -56,7 +56,7 @@ def test_features_then_worldmodel_stage(tmp_path, monkeypatch):
     features_stage.main("sim")
     features_stage.main("real")
     sim = read_table("data/features/sim.parquet", "segments")
-    from pipeline.config import load_params                          # part by part = the whole table at once
+    from pipeline.params import load_params  # part by part = the whole table at once
     from pipeline.symbols.features import sim_features
 
     p = load_params("params.yaml", sections=("features", "scenarios", "expert"))

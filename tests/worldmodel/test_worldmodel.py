@@ -7,7 +7,7 @@ import numpy as np
 import polars as pl
 import pytest
 
-from pipeline.io import write_table, read_table
+from pipeline.io import read_table, write_table
 from pipeline.schemas import validate
 from pipeline.worldmodel import NOVELTY, NOVELTY_ID, PAIRS, Demonstrations, WorldModel, WorldModelConfig, summary
 
@@ -38,7 +38,8 @@ def _tables(split_of_extra: str | None = None):
     missions = pl.DataFrame({
         "mission_id": mids, "split": ["train"] * len(mids), "depot_x": [0.0] * len(mids),
         "depot_y": [0.0] * len(mids), "depot_z": [200.0] * len(mids), "area_w": [100.0] * len(mids),
-        "area_h": [100.0] * len(mids), "n_targets": [len(TARGETS[m]) for m in mids], "n_uavs_available": [2] * len(mids),
+        "area_h": [100.0] * len(mids), "n_targets": [len(TARGETS[m]) for m in mids],
+        "n_uavs_available": [2] * len(mids),
         "d_min": [20.0] * len(mids), "d_min_obs": [10.0] * len(mids), "cruise_speed": [15.0] * len(mids),
         "altitude": [200.0] * len(mids), "seed": list(range(len(mids)))})
     trows = [(m, i + 1, float(x), float(y), 200.0) for m in mids for i, (x, y) in enumerate(TARGETS[m])]
@@ -55,7 +56,8 @@ def _tables(split_of_extra: str | None = None):
                 t += 2.0
     seg = pl.DataFrame(srows, orient="row", schema=list(validate_schema_names()))
     # go through the real schemas: tables as the stages would read them
-    return (pl.from_arrow(validate(missions.to_arrow(), "missions")), pl.from_arrow(validate(targets.to_arrow(), "targets")),
+    return (pl.from_arrow(validate(missions.to_arrow(), "missions")),
+            pl.from_arrow(validate(targets.to_arrow(), "targets")),
             pl.from_arrow(validate(plans.to_arrow(), "plans")), pl.from_arrow(validate(seg.to_arrow(), "segments")))
 
 
@@ -181,7 +183,8 @@ def test_save_load_round_trips_exactly(wm, tmp_path):
 
 def test_meta_hash_tracks_inputs_and_params(wm):
     missions, targets, plans, seg = _tables()
-    other = WorldModel.fit(Demonstrations(missions, targets, plans), seg, WorldModelConfig(**{**CFG.__dict__, "alpha": 0.5}))
+    other = WorldModel.fit(Demonstrations(missions, targets, plans), seg,
+                           WorldModelConfig(**{**CFG.__dict__, "alpha": 0.5}))
     assert other.meta["input_hash"] != wm.meta["input_hash"]
     same = WorldModel.fit(Demonstrations(missions, targets, plans), seg, CFG)
     assert same.meta["input_hash"] == wm.meta["input_hash"] and same.equals(wm)

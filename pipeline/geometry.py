@@ -1,0 +1,64 @@
+"""Geometry of a mission, defined once: the length of legs inside inflated obstacles, the obstacle-aware leg cost
+``C = D + w · O`` every planner orders targets by, and tour lengths (depot 0 at both ends)."""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["segment_inside_length", "obstacle_matrix", "leg_costs", "tour_lengths"]
+
+
+def tour_lengths(M: np.ndarray, routes: list[list[int]]) -> np.ndarray:
+    """Length under matrix M of every route (a list of target ids, depot 0 implicit at both ends)."""
+    out = np.zeros(len(routes))
+    for q, r in enumerate(routes):
+        if r:
+            path = [0] + list(r) + [0]
+            out[q] = float(M[path[:-1], path[1:]].sum())
+    return out
+
+
+def segment_inside_length(p: np.ndarray, q: np.ndarray, circles: np.ndarray) -> np.ndarray:
+    """Length of segments p[i] -> q[i] (k, 2) lying inside each circle (cx, cy, r), summed over circles."""
+    out = np.zeros(len(p))
+    if len(circles) == 0:
+        return out
+    d = q - p                                    # (k, 2)
+    L = np.hypot(d[:, 0], d[:, 1])
+    for cx, cy, r in circles:
+        f = p - np.array([cx, cy])
+        a = (d ** 2).sum(1)
+        b = 2 * (f * d).sum(1)
+        c = (f ** 2).sum(1) - r * r
+        disc = b * b - 4 * a * c
+        ok = (disc > 0) & (a > 0)
+        sq = np.sqrt(np.where(ok, disc, 0.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t1 = np.where(ok, (-b - sq) / (2 * a), 0.0)
+            t2 = np.where(ok, (-b + sq) / (2 * a), 0.0)
+        t1 = np.clip(t1, 0, 1)
+        t2 = np.clip(t2, 0, 1)
+        out += np.where(ok, (t2 - t1) * L, 0.0)
+    return out
+
+
+def obstacle_matrix(nodes_xy: np.ndarray, static: np.ndarray, margin: float) -> np.ndarray:
+    """O[i, j]: length of leg i -> j inside the static obstacles inflated by ``margin`` (symmetric)."""
+    n = len(nodes_xy)
+    if len(static) == 0:
+        return np.zeros((n, n))
+    circles = static.copy()
+    circles[:, 2] = circles[:, 2] + margin
+    ii, jj = np.triu_indices(n, 1)
+    vals = segment_inside_length(nodes_xy[ii], nodes_xy[jj], circles)
+    O = np.zeros((n, n))
+    O[ii, jj] = vals
+    O[jj, ii] = vals
+    return O
+
+
+def leg_costs(instance, w_obs: float) -> tuple[np.ndarray, np.ndarray]:
+    """(D, C) of ``instance``: horizontal leg lengths and the obstacle-aware leg cost ``C = D + w_obs · O``, O the
+    length of each leg inside the static obstacles inflated by the instance's ``d_min_obs``
+    (:func:`obstacle_matrix`). The expert's objective, the baselines and the planner's scene use it."""
+    D = instance.distance_matrix()
+    return D, D + w_obs * obstacle_matrix(instance.nodes[:, :2], instance.static_obstacles, instance.d_min_obs)
