@@ -155,10 +155,6 @@ class _LagFilter:
         x = self.x
         return np.stack([self.model.step(x, u, dt)[0] for u in np.atleast_2d(np.asarray(U, dtype=np.float64))])
 
-    def predict_cov(self, dt: float) -> np.ndarray:
-        F, _, Q = self.model.matrices(dt)
-        return F @ self.P @ F.T + Q
-
 
 class _ModelEKF(ExtendedKalmanFilter):
     """filterpy's EKF whose state prediction is the model's nonlinear step (``predict_x`` is filterpy's hook

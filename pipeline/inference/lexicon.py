@@ -46,10 +46,6 @@ class Support:
     log_p: np.ndarray       # (k + 1,) log p_ref, column 0 = ∅ (lumped unseen mass)
     n: int                  # occurrences of the parent in the demonstrations
 
-    @property
-    def backed_off(self) -> bool:
-        return self.parent != self.requested
-
 
 @njit(cache=True)
 def _popcount64(x):

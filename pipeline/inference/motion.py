@@ -327,12 +327,6 @@ class MotionLevel:
         return np.log(p / p.sum())
 
     # ----------------------------------------------------------------------------------------- decision
-    def classify(self, feats: np.ndarray) -> int:
-        """Letter whose prototype is nearest (standardised features) to an observed feature vector."""
-        d = (((feats[None, :] - self.proto0) / self.scale) ** 2).sum(axis=1)
-        d[self.invalid] = np.inf
-        return int(np.argmin(d))
-
     def _matrices(self, model: LagModel, h: float):
         key = (id(model), h)
         hit = self._model_cache.get(key)
