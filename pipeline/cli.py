@@ -128,7 +128,7 @@ def _plan_configure(p: argparse.ArgumentParser) -> None:
 
 
 def _decision_json(d) -> dict:
-    return {"routes": d.routes, "delta": d.delta, "mission_words": d.mission_words, "route_words": d.route_words,
+    return {"routes": d.routes, "delta": dict(d.delta), "mission_words": d.mission_words, "route_words": d.route_words,
             "latency_s": d.latency_s,
             "candidates": {k: r.candidates.to_dicts() for k, r in d.records.items()}}
 

@@ -10,29 +10,15 @@ the instance plus the new target from scratch — the simulator keeps what each 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.control.decision import Decision
 from pipeline.control.field import field_params
 from pipeline.expert.config import ExpertConfig
 from pipeline.scenarios import MissionInstance
 
-__all__ = ["RouteDecision", "RouteBaseline", "pad_fleet", "dispatch", "swarm_size_mode"]
-
-
-@dataclass(eq=False)
-class RouteDecision:
-    routes: list  # one list of target ids per fleet UAV (empty = not flown)
-    instance: MissionInstance
-    latency_s: float
-    planner: str
-    delta: dict = field(default_factory=dict)  # no abnormality: baselines are not inference planners
-    records: dict = field(default_factory=dict)
-
-    @property
-    def n_used(self) -> int:
-        return sum(1 for r in self.routes if r)
+__all__ = ["RouteBaseline", "pad_fleet", "dispatch", "swarm_size_mode"]
 
 
 def dispatch(instance: MissionInstance, old_routes, visited: list[int], new_routes) -> list[list[int]]:
@@ -67,6 +53,7 @@ class RouteBaseline:
     """Adapter from ``solve`` to the planner protocol; subclasses set ``name`` and implement ``solve``."""
 
     name = "baseline"
+    motion = None   # no motion level: the simulator flies its fallback control (the expert's field)
 
     def __init__(self, field_config: ExpertConfig | None = None):
         self.field_config = field_config or ExpertConfig()
@@ -77,21 +64,21 @@ class RouteBaseline:
     def _rng(self, instance: MissionInstance, rng: np.random.Generator | None) -> np.random.Generator:
         return rng if rng is not None else np.random.default_rng(int(instance.mission_id))
 
-    def plan(self, instance: MissionInstance, rng: np.random.Generator | None = None) -> RouteDecision:
+    def plan(self, instance: MissionInstance, rng: np.random.Generator | None = None) -> Decision:
         t0 = time.perf_counter()
         routes = pad_fleet(self.solve(instance, self._rng(instance, rng)), instance.n_uavs)
-        return RouteDecision(routes, instance, time.perf_counter() - t0, self.name)
+        return Decision(routes, instance, time.perf_counter() - t0, self.name)
 
     def on_new_target(
-        self, decision: RouteDecision, instance: MissionInstance, target_xyz, visited: list[int] | None = None
-    ) -> RouteDecision:
+        self, decision: Decision, instance: MissionInstance, target_xyz, visited: list[int] | None = None
+    ) -> Decision:
         """Re-solve the instance plus the new target (id N+1) from scratch, then dispatch the new routes to
         the UAVs (:func:`dispatch`): a UAV keeps what it has visited, the simulator drops visited targets."""
         t0 = time.perf_counter()
         inst2 = instance.add_target(target_xyz)
         routes = pad_fleet(self.solve(inst2, self._rng(inst2, None)), inst2.n_uavs)
         routes = dispatch(inst2, decision.routes, visited or [0] * len(decision.routes), routes)
-        return RouteDecision(routes, inst2, time.perf_counter() - t0, self.name)
+        return Decision(routes, inst2, time.perf_counter() - t0, self.name)
 
     def motion_step(self, ctx):
         return None

@@ -14,7 +14,8 @@ import time
 import numpy as np
 from numba import njit
 
-from pipeline.baselines.common import RouteBaseline, RouteDecision
+from pipeline.baselines.common import RouteBaseline
+from pipeline.control.decision import Decision
 from pipeline.expert.config import ExpertConfig
 from pipeline.expert.objective import plan_objective
 from pipeline.geometry import leg_costs
@@ -117,8 +118,8 @@ class InsertionPlanner(RouteBaseline):
     def solve(self, instance: MissionInstance, rng: np.random.Generator) -> list[list[int]]:
         return cheapest_insertion(instance, self.q_of(instance), self.field_config)
 
-    def on_new_target(self, decision: RouteDecision, instance: MissionInstance, target_xyz,
-                      visited: list[int] | None = None) -> RouteDecision:
+    def on_new_target(self, decision: Decision, instance: MissionInstance, target_xyz,
+                      visited: list[int] | None = None) -> Decision:
         t0 = time.perf_counter()
         inst2 = instance.add_target(target_xyz)
         new = inst2.n_targets
@@ -132,4 +133,4 @@ class InsertionPlanner(RouteBaseline):
                 v = plan_objective(inst2, [x for x in cand if x], self.field_config)
                 if v < best:
                     best, choice = v, cand
-        return RouteDecision(choice, inst2, time.perf_counter() - t0, self.name)
+        return Decision(choice, inst2, time.perf_counter() - t0, self.name)

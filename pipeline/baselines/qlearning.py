@@ -489,8 +489,8 @@ class QLearningPlanner(RouteBaseline):
     def motion_step(self, ctx):
         if self.motion is None or not self.motion.available:
             return None
+        from pipeline.control.decision import MotionChoice
         from pipeline.control.field import field_at
-        from pipeline.inference.motion import MotionChoice
 
         x = np.asarray(ctx.x, dtype=np.float64)
         att, rep, _, _, clear, sep = field_at(

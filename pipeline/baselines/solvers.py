@@ -4,12 +4,23 @@ are scaled to integers (``scale`` units per metre) because both solvers work on 
 reported lengths are recomputed in floating point."""
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
-from pipeline.baselines.common import RouteBaseline, RouteDecision, pad_fleet
+from pipeline.baselines.common import RouteBaseline, pad_fleet
+from pipeline.control.decision import Decision
 from pipeline.expert.config import ExpertConfig
 from pipeline.geometry import leg_costs
 from pipeline.scenarios import MissionInstance
+
+
+class KnownPlan(NamedTuple):
+    """The expert stage's plan of one mission: what :class:`ExpertReplanner` replays instead of re-solving."""
+
+    routes: list[list[int]]
+    n_targets: int
+    solve_s: float     # its solve time as the expert stage measured it (NaN: not measured here)
 
 
 def solve_pyvrp(instance: MissionInstance, n_uavs: int, capacity: int | None, time_s: float | None = None,
@@ -122,7 +133,7 @@ class ExpertReplanner(RouteBaseline):
 
     name = "ga_rf"
 
-    def __init__(self, config: ExpertConfig | None = None, seed_of=None, known: dict | None = None):
+    def __init__(self, config: ExpertConfig | None = None, seed_of=None, known: dict[int, KnownPlan] | None = None):
         super().__init__(config)
         from pipeline.expert.planner import ExpertPlanner
 
@@ -136,10 +147,11 @@ class ExpertReplanner(RouteBaseline):
         seed = self.seed_of(instance) if self.seed_of else int(instance.mission_id)
         return np.random.default_rng(seed)
 
-    def plan(self, instance: MissionInstance, rng: np.random.Generator | None = None) -> RouteDecision:
-        if instance.mission_id in self.known and instance.n_targets == self.known[instance.mission_id][1]:
-            routes, _, solve_s = self.known[instance.mission_id]
-            return RouteDecision(pad_fleet(routes, instance.n_uavs), instance, solve_s, self.name)
+    def plan(self, instance: MissionInstance, rng: np.random.Generator | None = None) -> Decision:
+        hit = self.known.get(instance.mission_id)
+        if hit is not None and instance.n_targets == hit.n_targets:
+            routes, solve_s = hit.routes, hit.solve_s
+            return Decision(pad_fleet(routes, instance.n_uavs), instance, solve_s, self.name)
         return super().plan(instance, rng)
 
     def solve(self, instance: MissionInstance, rng: np.random.Generator) -> list[list[int]]:

@@ -27,18 +27,19 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal, Protocol
+from typing import Generic, Literal, TypeVar
 
 import numpy as np
 import polars as pl
 
 from pipeline.config import check, param
 from pipeline.control.context import MotionContext
+from pipeline.control.decision import Decision, OnlinePlanner
 from pipeline.control.field import R_DMIN, R_DSAT, R_KATT, field_at
 from pipeline.control.filters import FilterConfig, LagModel, make_filter, measurement_noise
 from pipeline.scenarios import MissionInstance
 
-__all__ = ["SimConfig", "NewTarget", "OnlinePlanner", "SimResult", "simulate", "ref_point", "SIM_LOG_COLUMNS"]
+__all__ = ["SimConfig", "NewTarget", "SimResult", "simulate", "ref_point", "SIM_LOG_COLUMNS"]
 
 
 @dataclass(frozen=True)
@@ -65,29 +66,18 @@ class NewTarget:
     xyz: tuple                  # its position (x, y[, z])
 
 
-class OnlinePlanner(Protocol):
-    """What the simulator needs from a planner (the online planner and every baseline implement it)."""
-
-    def plan(self, instance: MissionInstance, rng: np.random.Generator | None = None): ...  # -> .routes
-
-    def on_new_target(self, decision, instance: MissionInstance, target_xyz, visited: list[int] | None = None): ...
-
-    def motion_step(self, ctx):  # -> MotionChoice, or None for "no motion level" (fallback control)
-        ...
-
-    def field_params(self, instance: MissionInstance) -> np.ndarray:  # the field its primitives (or fallback) use
-        ...
-
-
 SIM_LOG_COLUMNS = {"uav_id": pl.Int32, "t": pl.Float64, "x": pl.Float64, "y": pl.Float64, "z": pl.Float64,
                    "vx": pl.Float64, "vy": pl.Float64, "vz": pl.Float64, "x_est": pl.Float64, "y_est": pl.Float64,
                    "z_est": pl.Float64, "leg": pl.Int32, "letter": pl.Int32, "delta": pl.Float64}
 
 
+D = TypeVar("D", bound=Decision)
+
+
 @dataclass(eq=False)
-class SimResult:
+class SimResult(Generic[D]):
     log: pl.DataFrame               # per tick and airborne UAV (empty when record is off)
-    decision: object                # the planner's last decision
+    decision: D                     # the planner's last decision
     instance: MissionInstance       # with inserted targets
     routes: list                    # final routes
     makespan: float                 # time the last UAV is back [s] (inf if one is flagged)
@@ -127,14 +117,21 @@ def ref_point(prev: np.ndarray, wp: np.ndarray, pos: np.ndarray, ahead: float) -
     return prev + d * (min(L, s + ahead) / L)
 
 
+def _route_ids(decision: Decision, n_uavs: int) -> np.ndarray:
+    """The world-model route word of each UAV (the motion level's prior), zeros for a planner without one."""
+    if decision.route_ids is None:
+        return np.zeros(n_uavs, dtype=np.int64)
+    return np.asarray(decision.route_ids)
+
+
 def simulate(instance: MissionInstance, planner: OnlinePlanner, config: SimConfig, filter_config: FilterConfig,
              rng: np.random.Generator, events: Sequence[NewTarget] = (), motion_period_s: float = 1.0,
-             motion_horizon_s: float = 3.0, par: np.ndarray | None = None) -> SimResult:
+             motion_horizon_s: float = 3.0, par: np.ndarray | None = None) -> SimResult[Decision]:
     """Fly ``instance`` with ``planner`` to completion (or until every UAV is done or flagged)."""
     t_wall = time.perf_counter()
     par = planner.field_params(instance) if par is None else par
     decision = planner.plan(instance, rng)
-    inst = getattr(decision, "instance", instance)       # a planner may decide on an extended instance
+    inst = decision.instance       # a planner may decide on an extended instance
     nodes = inst.nodes
     routes = [list(r) for r in decision.routes]
     Q = len(routes)
@@ -162,9 +159,9 @@ def simulate(instance: MissionInstance, planner: OnlinePlanner, config: SimConfi
     letter = np.zeros(Q, dtype=np.int64)
     letter_delta = np.full(Q, np.nan)
     next_decision = np.zeros(Q)
-    has_motion = hasattr(planner, "motion_step")
-    mlevel = getattr(planner, "motion", None)
-    route_ids = np.asarray(getattr(decision, "route_ids", np.zeros(Q, dtype=np.int64)))
+    has_motion = True              # until the planner's motion_step says it has no motion level (None)
+    mlevel = planner.motion
+    route_ids = _route_ids(decision, Q)
 
     def nominal(q):
         r = routes[q]
@@ -215,7 +212,7 @@ def simulate(instance: MissionInstance, planner: OnlinePlanner, config: SimConfi
                         deadline[q] = t + config.t_max_factor * (nominal(q) + 60.0)
                         t_end = max(t_end, deadline[q] + 1.0)
             decision.routes = [list(r) for r in routes]     # the decision describes what is flown
-            route_ids = np.asarray(getattr(decision, "route_ids", route_ids))
+            route_ids = _route_ids(decision, Q) if decision.route_ids is not None else route_ids
         # launches
         for q in range(Q):
             if status[q] == 0 and t >= launch[q]:
@@ -259,7 +256,7 @@ def simulate(instance: MissionInstance, planner: OnlinePlanner, config: SimConfi
                     letter_delta[q] = choice.delta
                     n_dec += 1
                     sum_delta += choice.delta
-                    lo, hi = getattr(choice, "delta_min", math.nan), getattr(choice, "delta_max", math.nan)
+                    lo, hi = choice.delta_min, choice.delta_max
                     if math.isfinite(choice.delta) and math.isfinite(lo):      # a motion level that scores Δ
                         n_scored += 1
                         n_flat += int(hi - lo <= DELTA_TOL)

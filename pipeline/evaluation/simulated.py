@@ -17,7 +17,7 @@ import dataclasses
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import polars as pl
@@ -32,6 +32,12 @@ from pipeline.evaluation.metrics import (
 )
 from pipeline.parallel import map_chunks
 from pipeline.scenarios import MissionInstance, n_bucket
+
+if TYPE_CHECKING:
+    from pipeline.baselines.solvers import KnownPlan
+    from pipeline.control.simulator import SimConfig
+    from pipeline.expert.config import ExpertConfig
+    from pipeline.inference.config import PlannerConfig
 
 __all__ = [
     "EvaluationConfig",
@@ -125,11 +131,11 @@ class PlannerSet:
 
     world_model: str
     qlearning: str | None
-    planner_config: object
-    expert_config: object
-    sim_config: object
+    planner_config: PlannerConfig
+    expert_config: ExpertConfig
+    sim_config: SimConfig
     expert_seed: int
-    known: dict  # mission id -> (expert routes, n_targets, solve_s) of the expert stage
+    known: dict[int, KnownPlan]  # mission id -> the expert stage's plan
     budgets: dict = dataclasses.field(default_factory=dict)  # pyvrp iterations, ortools solutions
 
     def build(self, names: Sequence[str]) -> dict:
@@ -185,8 +191,8 @@ def _plan_row(m, name, d, expert_routes, phase, ecfg) -> dict:
         row["division_ari"] = division_similarity(routes, expert_routes, inst.n_targets)
         row["order_tau"], row["order_ned"] = order_similarity(routes, expert_routes)
         row["order_tau_undirected"], _ = order_similarity(routes, expert_routes, directed=False)
-    for k in ("mission", "route", "motion", "total"):
-        row[f"delta_{k}"] = float(d.delta.get(k, np.nan)) if getattr(d, "delta", None) else np.nan
+    for k, v in d.delta.items():      # NaN for a baseline (it scores no abnormality)
+        row[f"delta_{k}"] = float(v)
     return row
 
 
@@ -242,7 +248,7 @@ def _evaluate_chunk(missions, pset: PlannerSet, config: EvaluationConfig, closed
             p.on_new_target(p.plan(m0, np.random.default_rng(0)), m0, xyz0)
     plans, flights, timings, logs = [], [], [], []
     for m in missions:
-        expert_routes = pset.known[m.mission_id][0] if m.mission_id in pset.known else None
+        expert_routes = pset.known[m.mission_id].routes if m.mission_id in pset.known else None
         rng = np.random.default_rng(mission_seed(config.seed, m.mission_id))
         xyz = new_target_for(m, rng)
         event = m.mission_id in with_event

@@ -23,10 +23,10 @@ from numba import njit
 from scipy.special import logsumexp
 
 if TYPE_CHECKING:
-    import polars as pl
+    pass
 
 __all__ = ["log_likelihood", "log_posterior", "kl_divergence", "surprise", "Belief", "score", "total_abnormality",
-           "select", "LevelRecord"]
+           "select"]
 
 
 def log_likelihood(J: np.ndarray, beta: float) -> np.ndarray:
@@ -136,39 +136,6 @@ def score(J: np.ndarray, log_pref: np.ndarray, beta: float) -> Belief:
         e = np.zeros(0)
         return Belief(e, e, np.zeros(0, np.int64), e, e)
     return Belief(*_score_rows(J, log_pref, float(beta)))
-
-
-@dataclass(frozen=True, eq=False)
-class LevelRecord:
-    """Every candidate scored at one level of one decision. ``candidates`` (a polars DataFrame: candidate,
-    word, J — the best-matching symbol's mismatch —, delta, surprise, score, cost, q_map — posterior mass of
-    the most probable symbol —, q_novel — mass on ∅ —, selected, and level-specific columns) is what paper
-    Fig. 4 draws. It is built on first access from ``columns`` (a dict of columns, values may be
-    zero-argument callables, or a list of such dicts concatenated in order): the decision itself never
-    waits for its report table."""
-
-    level: str
-    columns: object
-    delta: float
-    surprise: float
-
-    @property
-    def candidates(self) -> pl.DataFrame:
-        df = self.__dict__.get("_df")
-        if df is None:
-            df = _materialise(self.columns)
-            object.__setattr__(self, "_df", df)
-        return df
-
-
-def _materialise(columns) -> pl.DataFrame:
-    import polars as pl
-
-    if isinstance(columns, pl.DataFrame):
-        return columns
-    parts = columns if isinstance(columns, list) else [columns]
-    frames = [pl.DataFrame({k: (v() if callable(v) else v) for k, v in part.items()}) for part in parts]
-    return pl.concat(frames, how="diagonal_relaxed") if frames else pl.DataFrame()
 
 
 def total_abnormality(deltas: Mapping[str, float], lambdas: Mapping[str, float]) -> float:

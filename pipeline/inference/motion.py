@@ -25,41 +25,23 @@ Each decision (Eqs. motion_action … motion_selection):
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-
 import numpy as np
 import polars as pl
 from numba import njit
 from scipy import sparse
 
 from pipeline.control.context import MotionContext
+from pipeline.control.decision import LevelRecord, MotionChoice
 from pipeline.control.field import R_DEPOT, R_DMIN, R_DMINOBS, R_DSAT, R_KATT, R_V, R_VMAX, field_at, field_params
 from pipeline.control.filters import LagModel
-from pipeline.inference.belief import LevelRecord, _score_rows, _select, score
+from pipeline.inference.belief import _score_rows, _select, score
 from pipeline.inference.config import MotionLevelConfig
 from pipeline.inference.lexicon import Lexicon
 from pipeline.symbols.motion import parse_motion_word
 
-__all__ = ["MotionContext", "MotionChoice", "MotionLevel", "MOTION_FEATURES"]
+__all__ = ["MotionLevel", "MOTION_FEATURES"]
 
 MOTION_FEATURES = ("v", "abs_psi_dot", "rho", "d_obs_min", "d_uav_min")
-
-
-@dataclass(eq=False)
-class MotionChoice:
-    letter: int                    # world-model letter id
-    word: str                      # the letter's word (GNG node index)
-    command: np.ndarray            # (3,) commanded velocity at the current estimate
-    speed: float
-    gain: float
-    delta: float
-    surprise: float
-    score: float
-    cost: float
-    observed: int                  # letter of the current observation
-    table: dict | None = field(default=None, repr=False)     # candidates' columns (``record=True``)
-    delta_min: float = float("nan")   # least Δ over the candidates of this decision
-    delta_max: float = float("nan")   # largest (delta_max − delta_min: how much Δ discriminates here)
 
 
 @njit(cache=True)

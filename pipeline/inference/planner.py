@@ -15,41 +15,36 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pipeline.control.context import MotionContext
+from pipeline.control.decision import Decision, Delta, LevelRecord, MotionChoice
 from pipeline.control.field import field_params
 from pipeline.control.filters import LagModel
 from pipeline.expert.config import ExpertConfig
-from pipeline.inference.belief import LevelRecord, select, total_abnormality
+from pipeline.inference.belief import select, total_abnormality
 from pipeline.inference.config import PlannerConfig
 from pipeline.inference.lexicon import Lexicon
 from pipeline.inference.mission import MissionScorer, mission_candidates, q_candidates, score_allocations
-from pipeline.inference.motion import MotionChoice, MotionContext, MotionLevel
+from pipeline.inference.motion import MotionLevel
 from pipeline.inference.route import RouteScorer, choose_route
 from pipeline.inference.scene import Scene, letter_centres
 from pipeline.inference.tours import insertion_deltas, insertions, tour_length
 from pipeline.scenarios import MissionInstance
 from pipeline.worldmodel import WorldModel
 
-__all__ = ["Planner", "Decision", "LevelRecord"]
+__all__ = ["Planner", "PlanDecision"]
 
 
-@dataclass(eq=False)
-class Decision:
-    routes: list                     # one list of target ids per fleet UAV (empty = not flown); depot implicit
-    records: dict                    # level -> LevelRecord
-    delta: dict                      # mission, route, motion, total
-    instance: MissionInstance        # the instance decided (with any inserted target)
-    mission_words: list              # per fleet UAV ("" when not flown)
-    route_words: list
-    latency_s: float
+@dataclass(eq=False, kw_only=True)
+class PlanDecision(Decision):
+    """The proposed planner's :class:`~pipeline.control.decision.Decision`: also its mission and route words and
+    the scene it decided on (what ``on_new_target`` extends)."""
+
+    mission_words: list[str]         # per fleet UAV ("" when not flown)
+    route_words: list[str]
     scene: Scene = field(repr=False)
     masks: np.ndarray = field(repr=False)          # (n_uavs,) letter bitmask of each UAV's mission word
     mission_ids: np.ndarray = field(repr=False)    # (n_uavs,) world-model ids (0 unseen / not flown)
-    route_ids: np.ndarray = field(repr=False)
     context: int = 0
-
-    @property
-    def n_used(self) -> int:
-        return sum(1 for r in self.routes if r)
 
 
 class Planner:
@@ -69,7 +64,7 @@ class Planner:
         self.motion = MotionLevel(self.lex, self.config.motion, self.config.rule, self.model, P0, self.field)
 
     # ----------------------------------------------------------------------------------------- plan
-    def plan(self, instance: MissionInstance, rng: np.random.Generator | None = None) -> Decision:
+    def plan(self, instance: MissionInstance, rng: np.random.Generator | None = None) -> PlanDecision:
         """Mission, route and first motion decision for ``instance`` (deterministic; ``rng`` is accepted
         for the planner protocol and unused)."""
         t0 = time.perf_counter()
@@ -113,28 +108,27 @@ class Planner:
         return [o.tolist() for o in out], rids, rwords, tables, ds, ss
 
     def _decision(self, instance, scene, routes, masks, mids, route_ids, rwords, context, mrec, rrec, t0,
-                  motion: LevelRecord | None = None) -> Decision:
+                  motion: LevelRecord | None = None) -> PlanDecision:
         n_fleet = instance.n_uavs
         rid = np.zeros(n_fleet, dtype=np.int64)
         rid[: len(route_ids)] = route_ids
         words = [self.lex.mission_word(int(masks[q])) if routes[q] else "" for q in range(n_fleet)]
         rw = list(rwords) + [""] * (n_fleet - len(rwords))
         records = {"mission": mrec, "route": rrec}
-        delta = {"mission": mrec.delta, "route": rrec.delta}
-        d = Decision(routes=routes, records=records, delta=delta, instance=instance, mission_words=words,
-                     route_words=rw, latency_s=0.0, scene=scene, masks=masks, mission_ids=mids, route_ids=rid,
-                     context=context)
+        d = PlanDecision(routes=routes, records=records, delta=Delta(mission=mrec.delta, route=rrec.delta),
+                         instance=instance, mission_words=words, route_words=rw, latency_s=0.0, planner="proposed",
+                         scene=scene, masks=masks, mission_ids=mids, route_ids=rid, context=context)
         if motion is None:
             motion = self.motion.initial_record(d)
         records["motion"] = motion
-        delta["motion"] = motion.delta
-        delta["total"] = total_abnormality({k: delta[k] for k in ("mission", "route", "motion")}, self.config.lambdas)
+        levels = {"mission": mrec.delta, "route": rrec.delta, "motion": motion.delta}
+        d.delta = Delta(**levels, total=total_abnormality(levels, self.config.lambdas))
         d.latency_s = time.perf_counter() - t0
         return d
 
     # ----------------------------------------------------------------------------------------- new target
-    def on_new_target(self, decision: Decision, instance: MissionInstance, target_xyz,
-                      visited: list[int] | None = None) -> Decision:
+    def on_new_target(self, decision: PlanDecision, instance: MissionInstance, target_xyz,
+                      visited: list[int] | None = None) -> PlanDecision:
         """Insert one new target (id N+1) into ``decision`` (Eqs. new_city_assignment, route_insertion).
 
         ``visited[q]``: targets UAV q has already visited (insertion only after them; default none).

@@ -16,6 +16,7 @@ import logging
 
 import polars as pl
 
+from pipeline.baselines.solvers import KnownPlan
 from pipeline.evaluation.simulated import PlannerSet, evaluate
 from pipeline.evaluation.summary import (
     LATENCY_PLOT,
@@ -46,7 +47,7 @@ def main() -> None:
     solve = dict(read_table(solved, "timings").select("mission_id", "solve_s").iter_rows()) if solved.exists() else {}
     n_of = {m.mission_id: m.n_targets for m in test}
     known = {
-        mid: (
+        mid: KnownPlan(
             [g["target_id"].to_list() for _, g in grp.sort("uav_id", "seq").group_by("uav_id", maintain_order=True)],
             n_of[mid],
             float(solve.get(mid, float("nan"))),

@@ -9,6 +9,7 @@ import numpy as np
 import polars as pl
 import pytest
 
+from pipeline.baselines.solvers import KnownPlan
 from pipeline.control.simulator import SimConfig
 from pipeline.evaluation.simulated import EvaluationConfig, PlannerSet, evaluate, logged_missions, pick_closed_loop
 from pipeline.evaluation.summary import (
@@ -33,7 +34,7 @@ ECFG = ExpertConfig(generations=25, patience=6, time_budget_s=2.0)
 def evaluated(small_world, small_paths):
     wm_dir, q_path, routes = small_paths
     missions = small_world[1][:6]
-    known = {m.mission_id: (routes[m.mission_id], m.n_targets, 0.1) for m in missions}
+    known = {m.mission_id: KnownPlan(routes[m.mission_id], m.n_targets, 0.1) for m in missions}
     pset = PlannerSet(str(wm_dir), str(q_path), PlannerConfig(), ECFG, SimConfig(), 5, known)
     cfg = EvaluationConfig(
         n_missions=6,

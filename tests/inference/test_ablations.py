@@ -81,7 +81,7 @@ def test_decision_shares_count_what_decided(planned):
 def test_decision_stats_on_a_hand_made_decision():
     """Two route decisions: UAV 0 executes its least-Δ candidate, UAV 1 a candidate 0.5 nats above it that the
     cost tie-break picked; the mission decision's Δ is flat (all within 0.05 nats)."""
-    from pipeline.inference.belief import LevelRecord
+    from pipeline.control.decision import LevelRecord
 
     mission = {"delta": np.array([1.0, 1.02, 1.04]), "score": np.array([1.0, 1.02, 1.04]),
                "selected": np.array([False, True, False]), "source": ["sweep:0", "phrase:3@1", "cover:0@0"]}
