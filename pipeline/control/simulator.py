@@ -26,7 +26,8 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from enum import IntEnum
 from typing import Generic, Literal, TypeVar
 
 import numpy as np
@@ -35,11 +36,11 @@ import polars as pl
 from pipeline.config import check, param
 from pipeline.control.context import MotionContext
 from pipeline.control.decision import Decision, OnlinePlanner
-from pipeline.control.field import R_DMIN, R_DSAT, R_KATT, field_at
+from pipeline.control.field import R_DEPOT, R_DMIN, R_DSAT, R_KATT, R_VMAX, field_at
 from pipeline.control.filters import FilterConfig, LagModel, make_filter, measurement_noise
 from pipeline.scenarios import MissionInstance
 
-__all__ = ["SimConfig", "NewTarget", "SimResult", "simulate", "ref_point", "SIM_LOG_COLUMNS"]
+__all__ = ["SimConfig", "NewTarget", "SimResult", "Simulator", "Status", "simulate", "ref_point", "SIM_LOG_COLUMNS"]
 
 
 @dataclass(frozen=True)
@@ -124,239 +125,354 @@ def _route_ids(decision: Decision, n_uavs: int) -> np.ndarray:
     return np.asarray(decision.route_ids)
 
 
-def simulate(instance: MissionInstance, planner: OnlinePlanner, config: SimConfig, filter_config: FilterConfig,
-             rng: np.random.Generator, events: Sequence[NewTarget] = (), motion_period_s: float = 1.0,
-             motion_horizon_s: float = 3.0, par: np.ndarray | None = None) -> SimResult[Decision]:
-    """Fly ``instance`` with ``planner`` to completion (or until every UAV is done or flagged)."""
-    t_wall = time.perf_counter()
-    par = planner.field_params(instance) if par is None else par
-    decision = planner.plan(instance, rng)
-    inst = decision.instance       # a planner may decide on an extended instance
-    nodes = inst.nodes
-    routes = [list(r) for r in decision.routes]
-    Q = len(routes)
-    dt = config.dt
-    v_c = inst.cruise_speed
-    depot = np.asarray(inst.depot, dtype=np.float64)
-    model = LagModel(filter_config.tau_v, filter_config.q_acc, config.a_max)   # the filters know the UAV's limit
-    F, B, _ = model.matrices(dt)
-    static = np.ascontiguousarray(inst.static_obstacles, dtype=np.float64)
-    dynamic = np.ascontiguousarray(inst.dynamic_obstacles, dtype=np.float64)
-    stagger = 2.0 * inst.d_min / v_c
-    used = [q for q in range(Q) if routes[q]]
-    launch = np.full(Q, np.inf)
-    for k, q in enumerate(used):
-        launch[q] = k * stagger
-    # state
-    pos = np.repeat(depot[None, :], Q, axis=0)
-    vel = np.zeros((Q, 3))
-    status = np.where([bool(r) for r in routes], 0, 4)        # 0 waiting, 1 flying, 2 done, 3 flagged, 4 unused
-    k_wp = np.zeros(Q, dtype=np.int64)                         # index into the UAV's waypoint list (route + depot)
-    hover_until = np.full(Q, -1.0)
-    visited: list[list[int]] = [[] for _ in range(Q)]
-    done_t = np.full(Q, np.nan)
-    filters: list = [None] * Q
-    letter = np.zeros(Q, dtype=np.int64)
-    letter_delta = np.full(Q, np.nan)
-    next_decision = np.zeros(Q)
-    has_motion = True              # until the planner's motion_step says it has no motion level (None)
-    mlevel = planner.motion
-    route_ids = _route_ids(decision, Q)
+class Status(IntEnum):
+    """A UAV's state in the closed loop."""
 
-    def nominal(q):
-        r = routes[q]
-        path = np.vstack([depot[None, :], nodes[r], depot[None, :]])
-        return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum() / v_c + config.service_s * len(r))
+    WAITING = 0      # planned, not launched yet
+    FLYING = 1
+    DONE = 2         # back at the depot
+    FLAGGED = 3      # not done within t_max_factor × (nominal + DEADLINE_SLACK_S): stopped, never dropped
+    UNUSED = 4       # no route
 
-    deadline = np.array([launch[q] + config.t_max_factor * (nominal(q) + 60.0) if routes[q] else np.inf
-                         for q in range(Q)])
-    pending = sorted(events, key=lambda e: e.t)
-    rows: list[tuple] = []
-    err2 = raw2 = 0.0
-    n_err = 0
-    min_sep = np.inf
-    min_clear = np.inf
-    sep_viol = 0.0
-    inside = 0.0
-    n_dec = 0
-    sum_delta = 0.0
-    n_flat = n_arg = n_scored = 0
-    dec_t: list[float] = []
-    dec_d: list[float] = []
-    t_event = min((e.t for e in events), default=math.nan)
-    ks = par[R_KATT] * par[R_DSAT]
-    t = 0.0
-    t_end = float(np.max(np.where(np.isfinite(deadline), deadline, 0.0))) + 1.0
-    step = 0
-    while t <= t_end:
-        t = step * dt
-        # scripted events
-        while pending and pending[0].t <= t:
-            ev = pending.pop(0)
-            progress = [len(v) for v in visited]
-            decision = planner.on_new_target(decision, inst, ev.xyz, visited=progress)
-            inst = decision.instance
-            nodes = inst.nodes
-            done_ids = {t for v in visited for t in v}
-            for q in range(Q):
+
+DEADLINE_SLACK_S = 60.0   # s added to a UAV's nominal time before the t_max_factor multiple (take-off, detours)
+HOVER_GAIN = 2.0          # hold at a target: the attraction alone × HOVER_GAIN / (k_att d_sat) (a slow station-keep)
+LAUNCH_SPACING = 2.0      # UAVs launch LAUNCH_SPACING × d_min / v apart (a staggered pad)
+
+
+@dataclass(eq=False)
+class SwarmState:
+    """Everything the closed loop changes, per UAV (arrays of length Q) and for the swarm."""
+
+    routes: list[list[int]]
+    pos: np.ndarray                  # (Q, 3) true position
+    vel: np.ndarray                  # (Q, 3) true velocity
+    status: np.ndarray               # (Q,) Status
+    k_wp: np.ndarray                 # (Q,) index into the UAV's waypoints (route + depot)
+    hover_until: np.ndarray          # (Q,) end of the current hover (-1: not hovering) [s]
+    launch: np.ndarray               # (Q,) launch time [s]
+    deadline: np.ndarray             # (Q,) flagged after this time [s]
+    visited: list[list[int]]
+    done_t: np.ndarray
+    filters: list
+    letter: np.ndarray               # (Q,) letter executed
+    letter_delta: np.ndarray         # (Q,) its Δ
+    next_decision: np.ndarray        # (Q,) time of the next motion decision [s]
+    t_end: float = 0.0
+    has_motion: bool = True          # until the planner's motion_step says it has no motion level (None)
+
+
+@dataclass(eq=False)
+class LoopStats:
+    """Running statistics of one closed loop: estimation error, safety on the truth, the motion decisions."""
+
+    err2: float = 0.0
+    raw2: float = 0.0
+    n_err: int = 0
+    min_sep: float = math.inf
+    min_clear: float = math.inf
+    sep_viol: float = 0.0
+    inside: float = 0.0
+    n_dec: int = 0
+    sum_delta: float = 0.0
+    n_flat: int = 0
+    n_arg: int = 0
+    n_scored: int = 0
+    dec_t: list = field(default_factory=list)
+    dec_d: list = field(default_factory=list)
+
+
+class Simulator:
+    """One closed loop (module docstring): :meth:`run` plans, then per tick applies the scripted events, launches,
+    senses (filters update), controls (motion decisions and commands), steps the true dynamics, records the safety
+    statistics on the truth and advances the waypoints on the estimates."""
+
+    def __init__(self, instance: MissionInstance, planner: OnlinePlanner, config: SimConfig,
+                 filter_config: FilterConfig, rng: np.random.Generator, events: Sequence[NewTarget] = (),
+                 motion_period_s: float = 1.0, motion_horizon_s: float = 3.0, par: np.ndarray | None = None):
+        self.planner, self.cfg, self.fcfg, self.rng = planner, config, filter_config, rng
+        self.events = list(events)
+        self.motion_period_s, self.motion_horizon_s = motion_period_s, motion_horizon_s
+        self.par = planner.field_params(instance) if par is None else par
+        self.instance = instance
+        self.model = LagModel(filter_config.tau_v, filter_config.q_acc, config.a_max)   # the filters know the limit
+        self.F, self.B, _ = self.model.matrices(config.dt)
+        self.ks = self.par[R_KATT] * self.par[R_DSAT]
+
+    # ----------------------------------------------------------------------------------------------- run
+    def run(self) -> SimResult[Decision]:
+        t_wall = time.perf_counter()
+        cfg = self.cfg
+        self.decision = self.planner.plan(self.instance, self.rng)
+        self._set_instance(self.decision.instance)        # a planner may decide on an extended instance
+        inst = self.inst
+        self.v_c = inst.cruise_speed
+        self.depot = np.asarray(inst.depot, dtype=np.float64)
+        self.static = np.ascontiguousarray(inst.static_obstacles, dtype=np.float64)
+        self.dynamic = np.ascontiguousarray(inst.dynamic_obstacles, dtype=np.float64)
+        self.mlevel = self.planner.motion
+        self.route_ids = _route_ids(self.decision, len(self.decision.routes))
+        self.s = s = self._initial_state()
+        self.stats = LoopStats()
+        self.pending = sorted(self.events, key=lambda e: e.t)
+        self.rows: list[tuple] = []
+        self.t_event = min((e.t for e in self.events), default=math.nan)
+        t, step = 0.0, 0
+        while t <= s.t_end:
+            t = step * cfg.dt
+            self._events(t)
+            self._launches(t)
+            air = np.flatnonzero(s.status == Status.FLYING)
+            if len(air) == 0 and not np.any(s.status == Status.WAITING) and not self.pending:
+                break
+            est = self._sense(air)
+            U = self._control(t, air, est)
+            self._step(air, U)
+            self._safety(t, air)
+            self._waypoints(t, air)
+            step += 1
+        return self._result(time.perf_counter() - t_wall)
+
+    def _set_instance(self, inst: MissionInstance) -> None:
+        self.inst, self.nodes = inst, inst.nodes
+
+    def _nominal(self, q: int) -> float:
+        r = self.s.routes[q]
+        path = np.vstack([self.depot[None, :], self.nodes[r], self.depot[None, :]])
+        return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum() / self.v_c + self.cfg.service_s * len(r))
+
+    def _deadline(self, q: int, start: float) -> float:
+        return start + self.cfg.t_max_factor * (self._nominal(q) + DEADLINE_SLACK_S)
+
+    def _initial_state(self) -> SwarmState:
+        routes = [list(r) for r in self.decision.routes]
+        Q = len(routes)
+        used = [q for q in range(Q) if routes[q]]
+        launch = np.full(Q, np.inf)
+        for k, q in enumerate(used):
+            launch[q] = k * (LAUNCH_SPACING * self.inst.d_min / self.v_c)
+        self.used = used
+        s = SwarmState(routes=routes, pos=np.repeat(self.depot[None, :], Q, axis=0), vel=np.zeros((Q, 3)),
+                       status=np.where([bool(r) for r in routes], Status.WAITING, Status.UNUSED),
+                       k_wp=np.zeros(Q, dtype=np.int64), hover_until=np.full(Q, -1.0), launch=launch,
+                       deadline=np.full(Q, np.inf), visited=[[] for _ in range(Q)], done_t=np.full(Q, np.nan),
+                       filters=[None] * Q, letter=np.zeros(Q, dtype=np.int64), letter_delta=np.full(Q, np.nan),
+                       next_decision=np.zeros(Q))
+        self.s = s
+        s.deadline = np.array([self._deadline(q, launch[q]) if routes[q] else np.inf for q in range(Q)])
+        s.t_end = float(np.max(np.where(np.isfinite(s.deadline), s.deadline, 0.0))) + 1.0
+        return s
+
+    # ----------------------------------------------------------------------------------------- phases
+    def _events(self, t: float) -> None:
+        """Scripted new targets: the planner inserts each; every UAV keeps what it has flown."""
+        s = self.s
+        while self.pending and self.pending[0].t <= t:
+            ev = self.pending.pop(0)
+            progress = [len(v) for v in s.visited]
+            self.decision = self.planner.on_new_target(self.decision, self.inst, ev.xyz, visited=progress)
+            self._set_instance(self.decision.instance)
+            done_ids = {t for v in s.visited for t in v}
+            for q in range(len(s.routes)):
                 # a UAV keeps what it has flown; the rest of its route is the planner's, minus targets
                 # already visited by anyone (a planner that re-solves from scratch may reassign them)
-                new_route = visited[q] + [t for t in decision.routes[q] if t not in done_ids]
-                if new_route != routes[q]:
-                    routes[q] = new_route
+                new_route = s.visited[q] + [t for t in self.decision.routes[q] if t not in done_ids]
+                if new_route != s.routes[q]:
+                    s.routes[q] = new_route
                     # hovering at its last visited target: stay there until the hover ends (which then moves on)
-                    k_wp[q] = len(visited[q]) - (1 if hover_until[q] >= 0 else 0)
-                    if status[q] == 2 or status[q] == 4:       # back at the depot or never flown: launch again
-                        status[q] = 0
-                        launch[q] = t
-                        deadline[q] = t + config.t_max_factor * (nominal(q) + 60.0)
-                        t_end = max(t_end, deadline[q] + 1.0)
-            decision.routes = [list(r) for r in routes]     # the decision describes what is flown
-            route_ids = _route_ids(decision, Q) if decision.route_ids is not None else route_ids
-        # launches
-        for q in range(Q):
-            if status[q] == 0 and t >= launch[q]:
-                status[q] = 1
-                x0 = np.r_[depot, 0.0, 0.0, 0.0]
-                filters[q] = make_filter(filter_config.kind, filter_config, x0, rng=rng, model=model)
-        air = np.flatnonzero(status == 1)
-        if len(air) == 0 and not np.any(status == 0) and not pending:
-            break
-        est = np.zeros((Q, 6))
-        truth = np.hstack([pos[air], vel[air]])[:, : filter_config.dim_z]
-        Z = truth + measurement_noise(filter_config, rng, len(air))
+                    s.k_wp[q] = len(s.visited[q]) - (1 if s.hover_until[q] >= 0 else 0)
+                    if s.status[q] in (Status.DONE, Status.UNUSED):     # back at the depot or never flown: relaunch
+                        s.status[q] = Status.WAITING
+                        s.launch[q] = t
+                        s.deadline[q] = self._deadline(q, t)
+                        s.t_end = max(s.t_end, s.deadline[q] + 1.0)
+            self.decision.routes = [list(r) for r in s.routes]     # the decision describes what is flown
+            if self.decision.route_ids is not None:
+                self.route_ids = _route_ids(self.decision, len(s.routes))
+
+    def _launches(self, t: float) -> None:
+        s = self.s
+        for q in range(len(s.routes)):
+            if s.status[q] == Status.WAITING and t >= s.launch[q]:
+                s.status[q] = Status.FLYING
+                x0 = np.r_[self.depot, 0.0, 0.0, 0.0]
+                s.filters[q] = make_filter(self.fcfg.kind, self.fcfg, x0, rng=self.rng, model=self.model)
+
+    def _sense(self, air: np.ndarray) -> np.ndarray:
+        """Each airborne UAV measures its true position (the filter config's noise); its filter updates."""
+        s, st = self.s, self.stats
+        est = np.zeros((len(s.routes), 6))
+        truth = np.hstack([s.pos[air], s.vel[air]])[:, : self.fcfg.dim_z]
+        Z = truth + measurement_noise(self.fcfg, self.rng, len(air))
         for i, q in enumerate(air):
-            filters[q].update(Z[i])
-            est[q] = filters[q].x
-        e = est[air, :3] - pos[air]
-        err2 += float((e * e).sum())
-        r = Z[:, :3] - pos[air]
-        raw2 += float((r * r).sum())
-        n_err += len(air)
-        U = np.zeros((Q, 3))
+            s.filters[q].update(Z[i])
+            est[q] = s.filters[q].x
+        e = est[air, :3] - s.pos[air]
+        st.err2 += float((e * e).sum())
+        r = Z[:, :3] - s.pos[air]
+        st.raw2 += float((r * r).sum())
+        st.n_err += len(air)
+        return est
+
+    def _leg(self, q: int) -> tuple[int, list[int], np.ndarray]:
+        wps = self.s.routes[q] + [0]
+        k = min(self.s.k_wp[q], len(wps) - 1)
+        return k, wps, self.nodes[wps[k]]
+
+    def _control(self, t: float, air: np.ndarray, est: np.ndarray) -> np.ndarray:
+        """Every airborne UAV's commanded velocity: a hover hold, the executed letter's command, or the fallback."""
+        s, par, cfg = self.s, self.par, self.cfg
+        U = np.zeros((len(s.routes), 3))
         for q in air:
-            wps = routes[q] + [0]
-            k = min(k_wp[q], len(wps) - 1)
-            goal = nodes[wps[k]]
-            prev = depot if k == 0 else nodes[wps[k - 1]]
-            others_idx = air[air != q]
-            others = est[others_idx]
+            k, wps, goal = self._leg(q)
+            prev = self.depot if k == 0 else self.nodes[wps[k - 1]]
+            others = est[air[air != q]]
             x = est[q]
-            if has_motion and t >= next_decision[q] and hover_until[q] < 0:
-                ref = ref_point(prev, goal, x[:3], v_c * motion_horizon_s)
-                ctx = MotionContext(x=x, P=filters[q].P, t=t, goal=goal, ref=ref, par=par, static=static,
-                                    dynamic=dynamic, others=others, depot=depot, model=model,
-                                    route_id=int(route_ids[q]) if q < len(route_ids) else 0, uav=q)
-                choice = planner.motion_step(ctx)
-                next_decision[q] = t + motion_period_s
-                if choice is None:
-                    has_motion = False
-                else:
-                    letter[q] = choice.letter
-                    letter_delta[q] = choice.delta
-                    n_dec += 1
-                    sum_delta += choice.delta
-                    lo, hi = choice.delta_min, choice.delta_max
-                    if math.isfinite(choice.delta) and math.isfinite(lo):      # a motion level that scores Δ
-                        n_scored += 1
-                        n_flat += int(hi - lo <= DELTA_TOL)
-                        n_arg += int(choice.delta <= lo + DELTA_TOL)
-                    dec_t.append(t)
-                    dec_d.append(choice.delta)
-            if hover_until[q] >= 0:            # hold the target: the attraction alone at low speed
-                att, _, _, _, _, _ = field_at(x[:3], x[3:], goal, t, static, dynamic, others[:, :3], others[:, 3:],
-                                              depot, par)
-                U[q] = att * (2.0 / ks)
-            elif has_motion and mlevel is not None:
-                att, rep, _, _, _, _ = field_at(x[:3], x[3:], goal, t, static, dynamic, others[:, :3], others[:, 3:],
-                                                depot, par)
-                U[q] = mlevel.command(int(letter[q]), att, rep, par)
-            elif config.fallback == "rf":
-                att, rep, _, _, _, _ = field_at(x[:3], x[3:], goal, t, static, dynamic, others[:, :3], others[:, 3:],
-                                                depot, par)
-                U[q] = (v_c / ks) * (att + rep)
-                s = float(np.sqrt(U[q] @ U[q]))
-                if s > par[9]:
-                    U[q] *= par[9] / s
+            if s.has_motion and t >= s.next_decision[q] and s.hover_until[q] < 0:
+                self._decide_motion(q, t, x, prev, goal, others)
+            if s.hover_until[q] >= 0:            # hold the target: the attraction alone at low speed
+                att, _, _, _, _, _ = self._field(x, goal, t, others)
+                U[q] = att * (HOVER_GAIN / self.ks)
+            elif s.has_motion and self.mlevel is not None:
+                att, rep, _, _, _, _ = self._field(x, goal, t, others)
+                U[q] = self.mlevel.command(int(s.letter[q]), att, rep, par)
+            elif cfg.fallback == "rf":
+                att, rep, _, _, _, _ = self._field(x, goal, t, others)
+                U[q] = (self.v_c / self.ks) * (att + rep)
+                sp = float(np.sqrt(U[q] @ U[q]))
+                if sp > par[R_VMAX]:
+                    U[q] *= par[R_VMAX] / sp
             else:
                 d = goal - x[:3]
                 n = float(np.sqrt(d @ d))
-                U[q] = d * (min(v_c, n) / max(n, 1e-9))
-        # true dynamics: lag towards the command, acceleration limit, white acceleration noise
-        va = vel[air]
-        dv = va @ F[3:, 3:].T + U[air] @ B[3:].T - va
+                U[q] = d * (min(self.v_c, n) / max(n, 1e-9))
+        return U
+
+    def _field(self, x, goal, t, others):
+        return field_at(x[:3], x[3:], goal, t, self.static, self.dynamic, others[:, :3], others[:, 3:], self.depot,
+                        self.par)
+
+    def _decide_motion(self, q: int, t: float, x, prev, goal, others) -> None:
+        """One motion-level decision of UAV q (every motion period, not while hovering)."""
+        s, st = self.s, self.stats
+        ref = ref_point(prev, goal, x[:3], self.v_c * self.motion_horizon_s)
+        ctx = MotionContext(x=x, P=s.filters[q].P, t=t, goal=goal, ref=ref, par=self.par, static=self.static,
+                            dynamic=self.dynamic, others=others, depot=self.depot, model=self.model,
+                            route_id=int(self.route_ids[q]) if q < len(self.route_ids) else 0, uav=q)
+        choice = self.planner.motion_step(ctx)
+        s.next_decision[q] = t + self.motion_period_s
+        if choice is None:
+            s.has_motion = False
+            return
+        s.letter[q] = choice.letter
+        s.letter_delta[q] = choice.delta
+        st.n_dec += 1
+        st.sum_delta += choice.delta
+        lo, hi = choice.delta_min, choice.delta_max
+        if math.isfinite(choice.delta) and math.isfinite(lo):      # a motion level that scores Δ
+            st.n_scored += 1
+            st.n_flat += int(hi - lo <= DELTA_TOL)
+            st.n_arg += int(choice.delta <= lo + DELTA_TOL)
+        st.dec_t.append(t)
+        st.dec_d.append(choice.delta)
+
+    def _step(self, air: np.ndarray, U: np.ndarray) -> None:
+        """True dynamics: lag towards the command, acceleration limit, white acceleration noise; filters predict."""
+        s, cfg, dt = self.s, self.cfg, self.cfg.dt
+        va = s.vel[air]
+        dv = va @ self.F[3:, 3:].T + U[air] @ self.B[3:].T - va
         n = np.sqrt((dv * dv).sum(axis=1))
-        lim = config.a_max * dt
+        lim = cfg.a_max * dt
         dv *= np.minimum(1.0, lim / np.maximum(n, 1e-12))[:, None]
-        noise = rng.standard_normal((len(air), 3)) * (config.process_noise * math.sqrt(dt))
+        noise = self.rng.standard_normal((len(air), 3)) * (cfg.process_noise * math.sqrt(dt))
         noise[:, 2] = 0.0
         v_new = va + dv + noise
-        pos[air] = pos[air] + 0.5 * (va + v_new) * dt
-        vel[air] = v_new
+        s.pos[air] = s.pos[air] + 0.5 * (va + v_new) * dt
+        s.vel[air] = v_new
         for q in air:
-            filters[q].predict(U[q], dt)
-        # safety statistics on the truth
-        pa = pos[air]
+            s.filters[q].predict(U[q], dt)
+
+    def _safety(self, t: float, air: np.ndarray) -> None:
+        """Clearance, time inside obstacles and pairwise separation on the truth (outside the depot pad)."""
+        st, dt, par = self.stats, self.cfg.dt, self.par
+        static, dynamic, depot = self.static, self.dynamic, self.depot
+        pa = self.s.pos[air]
         if static.shape[0]:
             c = np.hypot(pa[:, None, 0] - static[None, :, 0], pa[:, None, 1] - static[None, :, 1]) - static[None, :, 2]
-            min_clear = min(min_clear, float(c.min()))
-            inside += dt * int((c < 0).any(axis=1).sum())
+            st.min_clear = min(st.min_clear, float(c.min()))
+            st.inside += dt * int((c < 0).any(axis=1).sum())
         if dynamic.shape[0]:
             cx = dynamic[:, 0] + dynamic[:, 3] * (t + dt)
             cy = dynamic[:, 1] + dynamic[:, 4] * (t + dt)
             c = np.hypot(pa[:, None, 0] - cx[None, :], pa[:, None, 1] - cy[None, :]) - dynamic[None, :, 2]
-            min_clear = min(min_clear, float(c.min()))
-            inside += dt * int((c < 0).any(axis=1).sum())
-        po = pa[np.hypot(pa[:, 0] - depot[0], pa[:, 1] - depot[1]) >= par[12]]
+            st.min_clear = min(st.min_clear, float(c.min()))
+            st.inside += dt * int((c < 0).any(axis=1).sum())
+        po = pa[np.hypot(pa[:, 0] - depot[0], pa[:, 1] - depot[1]) >= par[R_DEPOT]]
         if len(po) > 1:
             dd = np.sqrt(((po[:, None, :] - po[None, :, :]) ** 2).sum(axis=2))
             dd = dd[np.triu_indices(len(po), 1)]
-            min_sep = min(min_sep, float(dd.min()))
+            st.min_sep = min(st.min_sep, float(dd.min()))
             if (dd < par[R_DMIN]).any():
-                sep_viol += dt
-        # waypoints (on the estimate: what the UAV knows)
+                st.sep_viol += dt
+
+    def _waypoints(self, t: float, air: np.ndarray) -> None:
+        """Waypoints reached on the estimate (what the UAV knows): visits, hovers, home; deadlines."""
+        s, cfg, dt = self.s, self.cfg, self.cfg.dt
         for q in air:
-            wps = routes[q] + [0]
-            k = min(k_wp[q], len(wps) - 1)
-            goal = nodes[wps[k]]
-            x = filters[q].x
+            k, wps, goal = self._leg(q)
+            x = s.filters[q].x
             dist = float(np.linalg.norm(goal - x[:3]))
-            if config.record:
-                rows.append((q, t + dt, *pos[q], *vel[q], *x[:3], int(k), int(letter[q]), float(letter_delta[q])))
-            if hover_until[q] >= 0:
-                if t + dt >= hover_until[q]:
-                    hover_until[q] = -1.0
-                    k_wp[q] += 1
-                    next_decision[q] = t + dt          # a new leg starts: decide its motion at once
-            elif dist < config.wp_radius:
+            if cfg.record:
+                self.rows.append((q, t + dt, *s.pos[q], *s.vel[q], *x[:3], int(k), int(s.letter[q]),
+                                  float(s.letter_delta[q])))
+            if s.hover_until[q] >= 0:
+                if t + dt >= s.hover_until[q]:
+                    s.hover_until[q] = -1.0
+                    s.k_wp[q] += 1
+                    s.next_decision[q] = t + dt          # a new leg starts: decide its motion at once
+            elif dist < cfg.wp_radius:
                 if k < len(wps) - 1:
-                    visited[q].append(int(wps[k]))
-                    if config.service_s > 0:
-                        hover_until[q] = t + dt + config.service_s
+                    s.visited[q].append(int(wps[k]))
+                    if cfg.service_s > 0:
+                        s.hover_until[q] = t + dt + cfg.service_s
                     else:
-                        k_wp[q] += 1
+                        s.k_wp[q] += 1
                 else:
-                    status[q] = 2
-                    done_t[q] = t + dt
-                    vel[q] = 0.0
-            if status[q] == 1 and t + dt > deadline[q]:
-                status[q] = 3
-        step += 1
-    flagged = [q for q in range(Q) if status[q] in (0, 1, 3) and routes[q]]
-    log = (pl.DataFrame(rows, schema=SIM_LOG_COLUMNS, orient="row") if rows
-           else pl.DataFrame(schema=SIM_LOG_COLUMNS))
-    makespan = float(np.nanmax(done_t)) if not flagged and np.isfinite(done_t).any() else (
-        0.0 if not used else float("inf"))
-    windows = _event_windows(np.asarray(dec_t), np.asarray(dec_d), t_event)
-    return SimResult(log=log, decision=decision, instance=inst, routes=routes, makespan=makespan, done_t=done_t,
-                     flagged=flagged, visited=visited, min_sep=float(min_sep), sep_violation_s=float(sep_viol),
-                     min_obs_clear=float(min_clear), inside_obstacle_s=float(inside),
-                     rmse_est=float(math.sqrt(err2 / n_err)) if n_err else float("nan"),
-                     rmse_raw=float(math.sqrt(raw2 / n_err)) if n_err else float("nan"), n_decisions=n_dec,
-                     motion_delta=sum_delta / n_dec if n_dec else float("nan"), wall_s=time.perf_counter() - t_wall,
-                     n_delta_scored=n_scored, n_delta_flat=n_flat, n_delta_argmin=n_arg, delta_pre=windows[0],
-                     delta_post=windows[1],
-                     delta_late=windows[2])
+                    s.status[q] = Status.DONE
+                    s.done_t[q] = t + dt
+                    s.vel[q] = 0.0
+            if s.status[q] == Status.FLYING and t + dt > s.deadline[q]:
+                s.status[q] = Status.FLAGGED
+
+    def _result(self, wall_s: float) -> SimResult[Decision]:
+        s, st = self.s, self.stats
+        Q = len(s.routes)
+        alive = (Status.WAITING, Status.FLYING, Status.FLAGGED)
+        flagged = [q for q in range(Q) if s.status[q] in alive and s.routes[q]]
+        log = (pl.DataFrame(self.rows, schema=SIM_LOG_COLUMNS, orient="row") if self.rows
+               else pl.DataFrame(schema=SIM_LOG_COLUMNS))
+        makespan = float(np.nanmax(s.done_t)) if not flagged and np.isfinite(s.done_t).any() else (
+            0.0 if not self.used else float("inf"))
+        windows = _event_windows(np.asarray(st.dec_t), np.asarray(st.dec_d), self.t_event)
+        n = st.n_err
+        return SimResult(log=log, decision=self.decision, instance=self.inst, routes=s.routes, makespan=makespan,
+                         done_t=s.done_t, flagged=flagged, visited=s.visited, min_sep=float(st.min_sep),
+                         sep_violation_s=float(st.sep_viol), min_obs_clear=float(st.min_clear),
+                         inside_obstacle_s=float(st.inside),
+                         rmse_est=float(math.sqrt(st.err2 / n)) if n else float("nan"),
+                         rmse_raw=float(math.sqrt(st.raw2 / n)) if n else float("nan"), n_decisions=st.n_dec,
+                         motion_delta=st.sum_delta / st.n_dec if st.n_dec else float("nan"), wall_s=wall_s,
+                         n_delta_scored=st.n_scored, n_delta_flat=st.n_flat, n_delta_argmin=st.n_arg,
+                         delta_pre=windows[0], delta_post=windows[1], delta_late=windows[2])
+
+
+def simulate(instance: MissionInstance, planner: OnlinePlanner, config: SimConfig, filter_config: FilterConfig,
+             rng: np.random.Generator, events: Sequence[NewTarget] = (), motion_period_s: float = 1.0,
+             motion_horizon_s: float = 3.0, par: np.ndarray | None = None) -> SimResult[Decision]:
+    """Fly ``instance`` with ``planner`` to completion (or until every UAV is done or flagged): one
+    :class:`Simulator` run."""
+    return Simulator(instance, planner, config, filter_config, rng, events, motion_period_s, motion_horizon_s,
+                     par).run()
 
 
 DELTA_TOL = 0.05   # nats: the tolerance of "Δ cannot choose" and "executed the least Δ" (the planner's tie tolerance)
