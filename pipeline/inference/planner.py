@@ -132,54 +132,81 @@ class Planner:
         """Insert one new target (id N+1) into ``decision`` (Eqs. new_city_assignment, route_insertion).
 
         ``visited[q]``: targets UAV q has already visited (insertion only after them; default none).
-        Only the chosen UAV's route changes, by the one insertion."""
+        Only the chosen UAV's route changes, by the one insertion: the mission level picks the UAV
+        (:meth:`_insert_mission`), the route level the insertion index (:meth:`_insert_route`)."""
         t0 = time.perf_counter()
-        cfg = self.config
         if decision.instance.n_targets != instance.n_targets:
             raise ValueError(f"on_new_target: decision has {decision.instance.n_targets} targets, instance "
                              f"{instance.n_targets}")
         inst2 = instance.add_target(target_xyz)
         scene = decision.scene.with_target(inst2, self.lex.grid)
-        new = inst2.n_targets
         n_fleet = len(decision.routes)
         visited = [0] * n_fleet if visited is None else list(visited)
-        ms = MissionScorer(self.lex, scene, cfg.mission)
         routes = [np.asarray(r, dtype=np.int64) for r in decision.routes]
+        ms = MissionScorer(self.lex, scene, self.config.mission)
+        u, swarm_size, mrec = self._insert_mission(decision, scene, ms, routes, visited)
+        masks = decision.masks.copy()
+        masks[u] |= self._letter_bit(scene)
+        mids = decision.mission_ids.copy()
+        mids[u] = self.lex.mission_id(int(masks[u]))
+        order, rword, rrec = self._insert_route(scene, routes, u, int(mids[u]), int(masks[u]), visited[u])
+        new_routes = [r.tolist() for r in routes]
+        new_routes[u] = order.tolist()
+        rids = decision.route_ids.copy()
+        rids[u] = self.wm.symbol_id("route", rword)
+        rwords = list(decision.route_words)
+        rwords[u] = rword
+        return self._decision(inst2, scene, new_routes, masks, mids, rids, rwords, ms.context(swarm_size), mrec,
+                              rrec, t0, motion=decision.records["motion"])
+
+    @staticmethod
+    def _letter_bit(scene: Scene) -> np.uint64:
+        """The mission-word bit of the new target's spatial letter (the new target is the scene's last node)."""
+        return np.uint64(1) << np.uint64(scene.letters[scene.n])
+
+    def _insert_mission(self, decision: PlanDecision, scene: Scene, ms: MissionScorer, routes: list[np.ndarray],
+                        visited: list[int]) -> tuple[int, int, LevelRecord]:
+        """Mission level of a new target: "add it to UAV q" for every UAV of the fleet, each at its cheapest
+        insertion after what it has visited; returns (the chosen UAV, its swarm size, the level's record)."""
+        cfg = self.config
+        new = scene.n
+        n_fleet = len(routes)
         flying = np.array([len(r) > 0 for r in routes])
-        L = np.array([tour_length(scene.D, r) if len(r) else 0.0 for r in routes])
-        Ob = np.array([tour_length(scene.O, r) if len(r) else 0.0 for r in routes])
-        cnt = np.array([len(r) for r in routes], dtype=float)
-        bit = np.uint64(1) << np.uint64(scene.letters[new])
+        length = np.array([tour_length(scene.D, r) if len(r) else 0.0 for r in routes])
+        inside = np.array([tour_length(scene.O, r) if len(r) else 0.0 for r in routes])
+        count = np.array([len(r) for r in routes], dtype=float)
+        bit = self._letter_bit(scene)
         # candidates: every flying UAV, and one unused UAV standing for all of them (they are interchangeable)
         unused = np.flatnonzero(~flying)
         cand = np.r_[np.flatnonzero(flying), unused[:1]].astype(np.int64)
-        M = len(cand)
-        best_i = np.zeros(n_fleet, dtype=np.int64)
-        dl = np.zeros(M)
-        do = np.zeros(M)
-        for j, u in enumerate(cand):
-            lo = min(visited[u], len(routes[u]))
-            d_l = insertion_deltas(scene.D, routes[u], new)[lo:]
-            d_o = insertion_deltas(scene.O, routes[u], new)[lo:]
-            k = int(np.argmin(d_l + cfg.mission.w_safe * d_o))
-            best_i[u], dl[j], do[j] = lo + k, d_l[k], d_o[k]
-        r = np.arange(M)
-        fly = np.tile(flying, (M, 1))
+        n_cand = len(cand)
+        insert_at = np.zeros(n_fleet, dtype=np.int64)
+        add_len = np.zeros(n_cand)
+        add_inside = np.zeros(n_cand)
+        for j, q in enumerate(cand):
+            lo = min(visited[q], len(routes[q]))
+            d_len = insertion_deltas(scene.D, routes[q], new)[lo:]
+            d_in = insertion_deltas(scene.O, routes[q], new)[lo:]
+            k = int(np.argmin(d_len + cfg.mission.w_safe * d_in))
+            insert_at[q], add_len[j], add_inside[j] = lo + k, d_len[k], d_in[k]
+        # row j: the fleet after candidate j takes the target
+        r = np.arange(n_cand)
+        fly = np.tile(flying, (n_cand, 1))
         fly[r, cand] = True
-        Lm, Om, nm = np.tile(L, (M, 1)), np.tile(Ob, (M, 1)), np.tile(cnt, (M, 1))
-        Lm[r, cand] += dl
-        Om[r, cand] += do
-        nm[r, cand] += 1
-        mk = np.tile(decision.masks, (M, 1))
-        mk[r, cand] |= bit
-        cost_g = np.where(fly, ms.group_cost(Lm, Om, nm), 0.0)
+        len_after, in_after, count_after = (np.tile(length, (n_cand, 1)), np.tile(inside, (n_cand, 1)),
+                                            np.tile(count, (n_cand, 1)))
+        len_after[r, cand] += add_len
+        in_after[r, cand] += add_inside
+        count_after[r, cand] += 1
+        masks_after = np.tile(decision.masks, (n_cand, 1))
+        masks_after[r, cand] |= bit
+        cost_g = np.where(fly, ms.group_cost(len_after, in_after, count_after), 0.0)
         qs = fly.sum(axis=1)
-        d_g = np.zeros((M, n_fleet))
-        s_g = np.zeros((M, n_fleet))
-        uq = np.unique(qs)
-        for qv in uq:
+        d_g = np.zeros((n_cand, n_fleet))
+        s_g = np.zeros((n_cand, n_fleet))
+        for qv in np.unique(qs):
             sel = fly & (qs == qv)[:, None]
-            b, _, _ = ms.beliefs(ms.context(int(qv)), mk[sel], cost_g[sel])
+            b, _, _ = ms.beliefs(ms.context(int(qv)), masks_after[sel], cost_g[sel])
             d_g[sel], s_g[sel] = b.delta, b.surprise
         cost_m = cost_g.sum(axis=1) + cfg.mission.w_launch * qs
         bq = ms.swarm_belief(qs, cost_m)
@@ -187,8 +214,8 @@ class Planner:
         row = np.zeros(n_fleet, dtype=np.int64)
         row[cand] = r
         if len(unused):
-            row[unused] = M - 1
-            best_i[unused] = 0
+            row[unused] = n_cand - 1
+            insert_at[unused] = 0
         qsz = qs[row]
         delta = (bq.delta + d_g.sum(axis=1) / qs)[row]
         surpr = (bq.surprise + s_g.sum(axis=1) / qs)[row]
@@ -196,43 +223,35 @@ class Planner:
         cost = cost_m[row]
         u = select(sc, cost, cfg.mission.delta_tie)
         old_masks = decision.masks.copy()
-        mtable = {"candidate": np.arange(n_fleet, dtype=np.int32), "uav_id": np.arange(n_fleet, dtype=np.int32),
-                  "word": lambda: [self.lex.mission_word(int(old_masks[q] | bit)) for q in range(n_fleet)],
-                  "q_used": qsz.astype(np.int32), "delta": delta, "surprise": surpr, "score": sc,
-                  "cost": cost, "insert_at": best_i.astype(np.int32), "selected": np.arange(n_fleet) == u}
-        # route level: every insertion index of UAV u's remaining route
-        masks = decision.masks.copy()
-        masks[u] |= bit
-        mids = decision.mission_ids.copy()
-        mids[u] = self.lex.mission_id(int(masks[u]))
+        table = {"candidate": np.arange(n_fleet, dtype=np.int32), "uav_id": np.arange(n_fleet, dtype=np.int32),
+                 "word": lambda: [self.lex.mission_word(int(old_masks[q] | bit)) for q in range(n_fleet)],
+                 "q_used": qsz.astype(np.int32), "delta": delta, "surprise": surpr, "score": sc,
+                 "cost": cost, "insert_at": insert_at.astype(np.int32), "selected": np.arange(n_fleet) == u}
+        return u, int(qsz[u]), LevelRecord("mission", table, float(delta[u]), float(surpr[u]))
+
+    def _insert_route(self, scene: Scene, routes: list[np.ndarray], u: int, mission_id: int, mask: int,
+                      n_visited: int) -> tuple[np.ndarray, str, LevelRecord]:
+        """Route level of a new target: every insertion index of UAV u's remaining route; returns (the chosen
+        order, its route word, the level's record)."""
+        cfg = self.config
         rsc = RouteScorer(self.lex, scene, cfg.route)
-        sup, c_hat = rsc.support(int(mids[u]), int(masks[u]))
-        lo = min(visited[u], len(routes[u]))
+        sup, c_hat = rsc.support(mission_id, mask)
+        lo = min(n_visited, len(routes[u]))
         idx = np.arange(lo, len(routes[u]) + 1)
-        orders = insertions(routes[u], new, lo)
-        others = [routes[q] for q in range(n_fleet) if q != u]
+        orders = insertions(routes[u], scene.n, lo)
+        others = [routes[q] for q in range(len(routes)) if q != u]
         costs = rsc.costs(orders, others)
         syms = rsc.symbols(orders)
         b, J, _ = rsc.beliefs(sup, c_hat, syms, costs)
         rs = b.delta + b.surprise if cfg.rule == "free_energy" else b.delta
         i = select(rs, costs, cfg.route.delta_tie)
-        rtable = {"uav_id": np.full(len(idx), u, dtype=np.int32), "candidate": np.arange(len(idx), dtype=np.int32),
-                  "insert_at": idx.astype(np.int32),
-                  "word": lambda: [rsc.word(syms[0][j], syms[1][j], syms[2][j]) for j in range(len(idx))],
-                  "J": J.min(axis=1), "delta": b.delta, "surprise": b.surprise, "score": rs, "cost": costs,
-                  "q_map": b.map_mass, "q_novel": b.novel_mass, "selected": np.arange(len(idx)) == i}
-        new_routes = [r.tolist() for r in routes]
-        new_routes[u] = orders[i].tolist()
-        rids = decision.route_ids.copy()
+        table = {"uav_id": np.full(len(idx), u, dtype=np.int32), "candidate": np.arange(len(idx), dtype=np.int32),
+                 "insert_at": idx.astype(np.int32),
+                 "word": lambda: [rsc.word(syms[0][j], syms[1][j], syms[2][j]) for j in range(len(idx))],
+                 "J": J.min(axis=1), "delta": b.delta, "surprise": b.surprise, "score": rs, "cost": costs,
+                 "q_map": b.map_mass, "q_novel": b.novel_mass, "selected": np.arange(len(idx)) == i}
         rword = rsc.word(syms[0][i], syms[1][i], syms[2][i])
-        rids[u] = self.wm.symbol_id("route", rword)
-        rwords = list(decision.route_words)
-        rwords[u] = rword
-        ctx = ms.context(int(qsz[u]))
-        return self._decision(inst2, scene, new_routes, masks, mids, rids, rwords, ctx,
-                              LevelRecord("mission", mtable, float(delta[u]), float(surpr[u])),
-                              LevelRecord("route", rtable, float(b.delta[i]), float(b.surprise[i])), t0,
-                              motion=decision.records["motion"])
+        return orders[i], rword, LevelRecord("route", table, float(b.delta[i]), float(b.surprise[i]))
 
     # ----------------------------------------------------------------------------------------- motion
     def motion_step(self, ctx: MotionContext) -> MotionChoice | None:
