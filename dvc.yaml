@@ -324,7 +324,10 @@ stages:
     - pipeline/config.py
     - pipeline/control
     - pipeline/errors.py
-    - pipeline/evaluation
+    - pipeline/evaluation/__init__.py
+    - pipeline/evaluation/metrics.py
+    - pipeline/evaluation/simulated.py
+    - pipeline/evaluation/summary.py
     - pipeline/expert
     - pipeline/geometry.py
     - pipeline/inference
@@ -559,7 +562,10 @@ stages:
     - pipeline/config.py
     - pipeline/control
     - pipeline/errors.py
-    - pipeline/evaluation
+    - pipeline/evaluation/__init__.py
+    - pipeline/evaluation/metrics.py
+    - pipeline/evaluation/simulated.py
+    - pipeline/evaluation/summary.py
     - pipeline/expert
     - pipeline/geometry.py
     - pipeline/inference

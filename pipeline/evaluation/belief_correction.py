@@ -29,6 +29,7 @@ chronological order.
 """
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -39,7 +40,8 @@ import polars as pl
 from pipeline.config import check, param
 from pipeline.schemas import polars_schema
 
-__all__ = ["BeliefConfig", "transition_counts", "transition_matrix", "letter_emissions", "log_emission",
+__all__ = ["BeliefConfig", "BeliefResult", "correct_flights", "headline", "transition_counts", "transition_matrix",
+           "letter_emissions", "log_emission",
            "forward_filter", "gaussian_hmm", "step_matrices", "correct_sequence", "stationary", "sequences",
            "evaluate_experiments", "window_positions", "BELIEF_COLUMNS", "experiment_summary",
            "chronological_order", "truth_letters", "with_truth", "LETTERS"]
@@ -359,3 +361,68 @@ def chronological_order(flights: pl.DataFrame) -> list[str]:
              .agg(pl.col("t0_utc").drop_nulls().min().alias("t0"))
              .sort(pl.col("t0").is_null(), "t0", "experiment_id"))
     return first["experiment_id"].to_list()
+
+
+def _pooled(summary: pl.DataFrame, col: str) -> float | None:
+    n = summary["n_windows"].sum()
+    return round(float((summary[col] * summary["n_windows"]).sum() / n), 4) if n else None
+
+
+def _rate(df: pl.DataFrame, col: str, ref: str = "observed") -> float | None:
+    scored = df.filter((pl.col("prior") >= 0) & pl.col(ref).is_not_null())
+    return round(float((scored[col] != scored[ref]).mean()), 4) if scored.height else None
+
+
+def headline(table: pl.DataFrame, summary: pl.DataFrame, ablation: pl.DataFrame, k: int) -> dict:
+    """The pooled numbers of the report: predictions (prior, forecast) against the observed letter on every
+    experiment; every letter against the truth where there is one (the corrected belief only there)."""
+    truth = summary.filter(pl.col("n_truth") > 0)
+    better = truth.filter(pl.col("truth_corrected_error") < pl.col("truth_observed_error")).height
+    out = {"n_experiments": summary.height, "n_windows": int(summary["n_windows"].sum()), "n_letters": k,
+           "n_experiments_truth": truth.height, "n_windows_truth": int(truth["n_truth"].sum()) if truth.height else 0,
+           "prior_error": _rate(table, "prior"), "forecast_error": _rate(table, "forecast"),
+           **{f"truth_{c}_error": _rate(table, c, "truth") for c in LETTERS},
+           "corrected_better_share": round(better / truth.height, 4) if truth.height else None,
+           "forecast_better_share": round(summary.filter(pl.col("forecast_error") < pl.col("prior_error")).height
+                                          / summary.height, 4) if summary.height else None,
+           "loglik_per_window": round(float(table["loglik"].mean()), 4),
+           "forecast_error_ablation": _pooled(ablation, "forecast_error")}
+    if truth.height:
+        out["truth_corrected_error_ablation"] = _pooled_truth(ablation, "truth_corrected_error")
+    return out
+
+
+def _pooled_truth(summary: pl.DataFrame, col: str) -> float | None:
+    s = summary.filter(pl.col("n_truth") > 0)
+    n = s["n_truth"].sum()
+    return round(float((s[col] * s["n_truth"]).sum() / n), 4) if n else None
+
+
+@dataclass(frozen=True)
+class BeliefResult:
+    """What the stage writes: the per-window table, the per-experiment summary, the online-update ablation's
+    summary and the pooled headline (:func:`headline`)."""
+
+    order: list[str]          # the experiments in chronological order (the leave-one-out protocol's)
+    table: pl.DataFrame
+    summary: pl.DataFrame
+    ablation: pl.DataFrame
+    headline: dict
+
+
+def correct_flights(seg: pl.DataFrame, flights: pl.DataFrame, samples: pl.DataFrame, model, truth: pl.DataFrame | None,
+                    config: BeliefConfig, features) -> BeliefResult:
+    """Belief correction of every experiment's lettered windows (``seg`` joined to its experiments) under the
+    fitted real GNG ``model``, then scored: the ground truth (synthetic pilots only; ``truth`` is their noise-free
+    flights) is joined after the correction, so the filter never sees it. Also the online-update ablation."""
+    from pipeline.symbols.features import REAL_FEATURES
+
+    order = chronological_order(flights)
+    Z = model.to_model_space(seg.select(REAL_FEATURES).to_numpy())
+    centers = model.cluster_centers_
+    letters = truth_letters(seg, samples, flights, truth, model, features)
+    table = with_truth(evaluate_experiments(seg, Z, centers, order, config, samples), letters)
+    summary = experiment_summary(table)
+    ablation = experiment_summary(with_truth(evaluate_experiments(
+        seg, Z, centers, order, dataclasses.replace(config, online_update=not config.online_update)), letters))
+    return BeliefResult(order, table, summary, ablation, headline(table, summary, ablation, int(len(centers))))

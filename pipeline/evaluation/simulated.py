@@ -32,6 +32,7 @@ from pipeline.evaluation.metrics import (
 )
 from pipeline.parallel import map_chunks
 from pipeline.scenarios import MissionInstance, n_bucket
+from pipeline.schemas import schema
 
 if TYPE_CHECKING:
     from pipeline.baselines.solvers import KnownPlan
@@ -285,11 +286,39 @@ def _evaluate_chunk(missions, pset: PlannerSet, config: EvaluationConfig, closed
     return plans, flights, timings, logs
 
 
+def known_plans(plans: pl.DataFrame, missions: list[MissionInstance], solve_s: dict[int, float]
+                ) -> dict[int, KnownPlan]:
+    """The expert stage's plans of ``missions`` (``plans``: its ``plans`` table), with their solve times where the
+    expert stage measured them (else NaN): what the GA–RF re-run replays at plan time."""
+    from pipeline.baselines.solvers import KnownPlan
+
+    n_of = {m.mission_id: m.n_targets for m in missions}
+    return {
+        mid: KnownPlan(
+            [g["target_id"].to_list() for _, g in grp.sort("uav_id", "seq").group_by("uav_id", maintain_order=True)],
+            n_of[mid],
+            float(solve_s.get(mid, float("nan"))),
+        )
+        for (mid,), grp in plans.filter(pl.col("mission_id").is_in(list(n_of))).group_by("mission_id")
+    }
+
+
+@dataclass(frozen=True, eq=False)
+class EvaluationResult:
+    """The evaluation's tables: ``plans`` (one row per mission × planner × phase), ``flights`` (closed loop),
+    ``timings`` (measured latencies) and ``logs`` (per-tick logs of the first ``log_missions`` closed-loop missions;
+    an empty ``sim_log`` table when none is logged)."""
+
+    plans: pl.DataFrame
+    flights: pl.DataFrame
+    timings: pl.DataFrame
+    logs: pl.DataFrame
+
+
 def evaluate(
     missions: list[MissionInstance], pset: PlannerSet, config: EvaluationConfig, progress: bool = False
-) -> dict[str, pl.DataFrame]:
-    """Tables ``plans`` (one row per mission × planner × phase), ``flights`` (closed loop), ``timings``
-    and ``logs`` (per-tick logs of the first ``log_missions`` closed-loop missions)."""
+) -> EvaluationResult:
+    """Every planner of ``config`` on ``missions`` (:class:`EvaluationResult`)."""
     if config.n_missions is not None:
         missions = missions[: config.n_missions]
     closed = set(pick_closed_loop(missions, config.closed_loop))
@@ -306,12 +335,13 @@ def evaluate(
     flights = [r for res in results for r in res[1]]
     timings = [r for res in results for r in res[2]]
     logs = [r for res in results for r in res[3]]
-    return {
-        "plans": _frame(plans, PLAN_COLUMNS).sort("mission_id", "planner", "phase"),
-        "flights": _frame(flights, FLIGHT_COLUMNS).sort("mission_id", "planner", "filter"),
-        "timings": _frame(timings, TIMING_COLUMNS).sort("mission_id", "planner", "phase"),
-        "logs": pl.concat(logs).sort("mission_id", "planner", "uav_id", "t") if logs else None,
-    }
+    return EvaluationResult(
+        plans=_frame(plans, PLAN_COLUMNS).sort("mission_id", "planner", "phase"),
+        flights=_frame(flights, FLIGHT_COLUMNS).sort("mission_id", "planner", "filter"),
+        timings=_frame(timings, TIMING_COLUMNS).sort("mission_id", "planner", "phase"),
+        logs=(pl.concat(logs).sort("mission_id", "planner", "uav_id", "t") if logs
+              else pl.from_arrow(schema("sim_log").empty_table())),
+    )
 
 
 PLAN_COLUMNS = {

@@ -214,3 +214,46 @@ def success_figure(table: pl.DataFrame, path: str | Path) -> Path:
     ax.set_ylim(0, 105)
     ax.legend(fontsize=7, ncol=4, loc="lower center", bbox_to_anchor=(0.5, 1.0))
     return save_figure(fig, path, crop=True)
+
+
+def belief_figures(seg: pl.DataFrame, table: pl.DataFrame, model, samples: pl.DataFrame, fig: dict) -> None:
+    """Figs. 19–22 of the belief correction: the letters' transition matrix, label errors, the trajectory and the
+    label strips of the flight with the most windows (one with a ground truth first)."""
+    from pipeline.evaluation.belief_correction import sequences, transition_counts, transition_matrix
+    from pipeline.evaluation.path_prediction import letter_prototypes, predict_path
+
+    protos = letter_prototypes(model)
+    k = len(protos)
+    seqs = [s["letter"].to_numpy() for s in sequences(seg)]          # runs of consecutive windows
+    transitions_figure(transition_matrix(transition_counts(seqs, k), 1e-9), protos, seg.height,
+                         fig["transitions"])
+    # the flight shown: the most windows (ties: first id), its experiment for the label strips
+    counts = (table.group_by("flight_id").agg(pl.len(), truth=pl.col("truth").is_not_null().any())
+              .sort(["truth", "len", "flight_id"], descending=[True, True, False]))   # a flight with a truth first
+    fid = counts["flight_id"][0]
+    exp = table.filter(pl.col("flight_id") == fid)["experiment_id"][0]
+    label_errors_figure(table, fid, fig["errors"])
+    labels_figure(table, exp, fig["labels"], k)
+    path = predict_path(samples.filter(pl.col("flight_id") == fid), table.filter(pl.col("flight_id") == fid), protos,
+                        "forecast")
+    trajectory_figure(path, table, fid, fig["trajectory"])
+
+
+def success_figures(table, layouts, paths, scores, config, fig: dict) -> None:
+    """Figs. 23–25 of the real-flight validation: an unseen layout, local path prediction, the success rates."""
+    if layouts:
+        exp, inst, moved, routes = layouts[0]
+        layout_figure(inst.depot, inst.targets, moved.targets, routes,
+                        f"{exp}: targets rotated {config.rotation_deg:g}°, "
+                        f"radius ×{config.radial_scale:g} (model frame)",
+                        fig["layout"])
+    else:
+        note_figure(fig["layout"], "no experiment with targets")
+    if paths:
+        path_figure(paths, scores, fig["paths"])
+    else:
+        note_figure(fig["paths"], "no lettered real flights")
+    if table.height:
+        success_figure(table, fig["success"])
+    else:
+        note_figure(fig["success"], "no real experiments")

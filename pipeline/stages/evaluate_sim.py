@@ -16,8 +16,7 @@ import logging
 
 import polars as pl
 
-from pipeline.baselines.solvers import KnownPlan
-from pipeline.evaluation.simulated import PlannerSet, evaluate
+from pipeline.evaluation.simulated import PlannerSet, evaluate, known_plans
 from pipeline.evaluation.summary import (
     LATENCY_PLOT,
     PLOT_METRICS,
@@ -32,7 +31,6 @@ from pipeline.evaluation.summary import (
 )
 from pipeline.io import read_table, write_json, write_table, write_text
 from pipeline.scenarios import missions_from_tables
-from pipeline.schemas import schema
 from pipeline.stages.common import TIMINGS, progress_disabled, setup, stage_io
 
 
@@ -45,35 +43,18 @@ def main() -> None:
     plans = read_table(io.dep("demos/plans"), "plans").filter(pl.col("planner") == "expert")
     solved = TIMINGS / "expert_solve.parquet"  # measured by the expert stage when it ran here (else NaN)
     solve = dict(read_table(solved, "timings").select("mission_id", "solve_s").iter_rows()) if solved.exists() else {}
-    n_of = {m.mission_id: m.n_targets for m in test}
-    known = {
-        mid: KnownPlan(
-            [g["target_id"].to_list() for _, g in grp.sort("uav_id", "seq").group_by("uav_id", maintain_order=True)],
-            n_of[mid],
-            float(solve.get(mid, float("nan"))),
-        )
-        for (mid,), grp in plans.filter(pl.col("mission_id").is_in(list(n_of))).group_by("mission_id")
-    }
-    pset = PlannerSet(
-        io.dep("models/worldmodel"),
-        io.dep("qtable.npz"),
-        p.planner,
-        p.expert.planner,
-        p.simulation,
-        p.expert.seed,
-        known,
-    )
+    pset = PlannerSet(io.dep("models/worldmodel"), io.dep("qtable.npz"), p.planner, p.expert.planner, p.simulation,
+                      p.expert.seed, known_plans(plans, test, solve))
     out = evaluate(test, pset, cfg, progress=not progress_disabled())
-    write_table(out["plans"], io.out("sim_runs.parquet"), "sim_runs")
-    write_table(out["flights"], io.out("sim_flights.parquet"), "sim_flights")
-    logs = out["logs"] if out["logs"] is not None else pl.from_arrow(schema("sim_log").empty_table())
-    write_table(logs, io.out("sim_logs.parquet"), "sim_log")
+    write_table(out.plans, io.out("sim_runs.parquet"), "sim_runs")
+    write_table(out.flights, io.out("sim_flights.parquet"), "sim_flights")
+    write_table(out.logs, io.out("sim_logs.parquet"), "sim_log")
     for name, path, filt in metric_files(cfg.planners, cfg.filters):
-        write_json(planner_row(out["plans"], out["flights"], name, filt), io.out(path))
-    write_json(headline(out["plans"], out["flights"]), io.out("eval/headline.json"))
-    write_json({"planners": compare(out["plans"], out["flights"]),
-                "new_target": new_target_delta(out["plans"], out["flights"])}, io.out("eval/compare.json"))
-    tables = plot_tables(out["plans"], out["flights"], out["timings"], cfg.filters[0])
+        write_json(planner_row(out.plans, out.flights, name, filt), io.out(path))
+    write_json(headline(out.plans, out.flights), io.out("eval/headline.json"))
+    write_json({"planners": compare(out.plans, out.flights),
+                "new_target": new_target_delta(out.plans, out.flights)}, io.out("eval/compare.json"))
+    tables = plot_tables(out.plans, out.flights, out.timings, cfg.filters[0])
     summary = {}
     for name, (table, column, label) in PLOT_METRICS.items():
         t = by_n(tables[table], column, cfg.planners)
@@ -81,13 +62,13 @@ def main() -> None:
         summary[name] = {"label": label, "by_n": t.to_dicts()}
     write_json(summary, io.out("eval/summary.json"))
     # measured latencies: untracked (see pipeline.stages.common.TIMINGS)
-    write_table(out["timings"], TIMINGS / "eval_timings.parquet", "sim_timings")
+    write_table(out.timings, TIMINGS / "eval_timings.parquet", "sim_timings")
     table, column, label = LATENCY_PLOT
     lat = by_n(tables[table], column, cfg.planners)
-    write_json({**latency_summary(out["timings"]), "by_n": {"label": label, "by_n": lat.to_dicts()}},
+    write_json({**latency_summary(out.timings), "by_n": {"label": label, "by_n": lat.to_dicts()}},
                TIMINGS / "latency.json")
     write_text(lat.select("N", *cfg.planners).write_csv(), TIMINGS / "latency.csv")
-    logging.info("headline: %s", headline(out["plans"], out["flights"]))
+    logging.info("headline: %s", headline(out.plans, out.flights))
 
 
 if __name__ == "__main__":

@@ -51,11 +51,11 @@ def evaluated(small_world, small_paths):
 
 def test_tables_are_complete_and_valid(evaluated):
     out, _, cfg, missions = evaluated
-    plans, flights = out["plans"], out["flights"]
+    plans, flights = out.plans, out.flights
     validate(plans.to_arrow(), "sim_runs")
     validate(flights.to_arrow(), "sim_flights")
-    validate(out["timings"].to_arrow(), "sim_timings")
-    validate(out["logs"].to_arrow(), "sim_log")
+    validate(out.timings.to_arrow(), "sim_timings")
+    validate(out.logs.to_arrow(), "sim_log")
     assert plans.filter(pl.col("phase") == "plan").height == 6 * len(cfg.planners)
     assert plans.filter(pl.col("phase") == "new_target").height == 3 * len(cfg.planners)
     assert flights.height == 2 * (len(cfg.planners) + len(cfg.filters) - 1)
@@ -75,8 +75,8 @@ def test_tables_are_complete_and_valid(evaluated):
 def test_results_do_not_depend_on_the_number_of_workers(evaluated):
     out, pset, cfg, missions = evaluated
     out2 = evaluate(missions, pset, dataclasses.replace(cfg, n_jobs=2), progress=False)
-    assert out2["plans"].equals(out["plans"]) and out2["flights"].equals(out["flights"])
-    assert out2["logs"].equals(out["logs"])
+    assert out2.plans.equals(out.plans) and out2.flights.equals(out.flights)
+    assert out2.logs.equals(out.logs)
 
 
 def test_results_do_not_depend_on_the_dask_backend(evaluated):
@@ -84,20 +84,20 @@ def test_results_do_not_depend_on_the_dask_backend(evaluated):
     pytest.importorskip("distributed")
     out, pset, cfg, missions = evaluated
     out2 = evaluate(missions, pset, dataclasses.replace(cfg, n_jobs=2, backend="dask", chunk_size=3), progress=False)
-    assert out2["plans"].equals(out["plans"]) and out2["flights"].equals(out["flights"])
-    assert out2["logs"].equals(out["logs"])
+    assert out2.plans.equals(out.plans) and out2.flights.equals(out.flights)
+    assert out2.logs.equals(out.logs)
 
 
 def test_summaries(evaluated):
     out, _, cfg, _ = evaluated
-    head = headline(out["plans"], out["flights"])
+    head = headline(out.plans, out.flights)
     assert head["missions"] == 6 and 0.5 < head["cost_vs_ga_rf"] < 2.0 and len(head) <= 16
     assert all(v is None or np.isfinite(v) for v in head.values())
-    lat = latency_summary(out["timings"])
+    lat = latency_summary(out.timings)
     assert set(lat) == {f"{p}_{ph}_ms" for p in cfg.planners for ph in ("plan", "new_target")}
-    r = with_ratios(out["plans"].filter(pl.col("phase") == "plan"))
+    r = with_ratios(out.plans.filter(pl.col("phase") == "plan"))
     assert np.allclose(r.filter(pl.col("planner") == "ga_rf")["objective_ratio"].to_numpy(), 1.0)
-    tables = plot_tables(out["plans"], out["flights"], out["timings"], cfg.filters[0])
+    tables = plot_tables(out.plans, out.flights, out.timings, cfg.filters[0])
     assert tables["timings"]["n_targets"].null_count() == 0 and tables["timings"].height == 6 * len(cfg.planners)
     for name, (table, col, _) in PLOT_METRICS.items():
         t = by_n(tables[table], col, cfg.planners)
@@ -106,7 +106,7 @@ def test_summaries(evaluated):
     # one metrics row per planner (and per extra filter), the same keys in every row
     files = metric_files(cfg.planners, cfg.filters)
     assert len({f for _, f, _ in files}) == len(cfg.planners) + len(cfg.filters) - 1
-    rows = [planner_row(out["plans"], out["flights"], p, f) for p, _, f in files]
+    rows = [planner_row(out.plans, out.flights, p, f) for p, _, f in files]
     assert all(tuple(r) == ROW_KEYS for r in rows)
     expert = rows[[p for p, _, _ in files].index("ga_rf")]
     assert expert["cost_vs_expert"] == 1.0 and expert["division_ari"] == 1.0
