@@ -3,18 +3,33 @@ decision was flown in closed loop, the true trajectories coloured by the motion 
 (paper Figs. 5–6 in one picture)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import polars as pl
 from matplotlib.collections import LineCollection
 
 from pipeline.reports.common import UAV_COLOURS, draw_scene, new_figure, save_figure
 
-__all__ = ["decision_figure"]
+__all__ = ["decision_figure", "Flown"]
 
 
-def decision_figure(decision, path: str | Path, n_original: int | None = None, sim=None, gains=None) -> Path:
-    """Left: planned routes with each UAV's mission and route word. Right (``sim``: a
+@dataclass(frozen=True, eq=False)
+class Flown:
+    """What the right panel draws of a closed-loop flight: its per-tick log (table ``sim_log``) and three numbers
+    (a :class:`~pipeline.control.simulator.SimResult` has the same attributes; the report reads them from
+    ``sim_flights``)."""
+
+    log: pl.DataFrame
+    makespan: float
+    min_sep: float
+    min_obs_clear: float
+
+
+def decision_figure(decision, path: str | Path, n_original: int | None = None, sim: Flown | None = None,
+                    gains=None) -> Path:
+    """Left: planned routes with each UAV's mission and route word. Right (``sim``: a :class:`Flown`, or a
     :class:`~pipeline.control.simulator.SimResult`): the flown true trajectories, line colour = repulsion
     gain of the letter executed (``gains``: per world-model letter id, e.g. ``planner.motion.gain``)."""
     inst = decision.instance
