@@ -11,6 +11,7 @@ stages:
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/dvcfile.py
     - pipeline/stages/scenarios.py
     params:
     - scenarios
@@ -40,6 +41,7 @@ stages:
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/dvcfile.py
     - pipeline/stages/expert.py
     params:
     - expert
@@ -61,6 +63,7 @@ stages:
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/dvcfile.py
     - pipeline/stages/pilot_sim.py
     params:
     - pilot_sim
@@ -81,6 +84,7 @@ stages:
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/dvcfile.py
     - pipeline/stages/ingest.py
     params:
     - ingest
@@ -113,6 +117,7 @@ stages:
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/dvcfile.py
     - pipeline/stages/features.py
     - pipeline/symbols/__init__.py
     - pipeline/symbols/features.py
@@ -149,6 +154,7 @@ stages:
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/dvcfile.py
     - pipeline/stages/gng.py
     - pipeline/symbols
     params:
@@ -191,6 +197,7 @@ stages:
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/dvcfile.py
     - pipeline/stages/features.py
     - pipeline/symbols/__init__.py
     - pipeline/symbols/features.py
@@ -218,6 +225,7 @@ stages:
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/dvcfile.py
     - pipeline/stages/gng.py
     - pipeline/symbols
     params:
@@ -259,6 +267,7 @@ stages:
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/dvcfile.py
     - pipeline/stages/worldmodel.py
     - pipeline/symbols
     - pipeline/worldmodel
@@ -298,6 +307,7 @@ stages:
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/dvcfile.py
     - pipeline/stages/qlearning.py
     - pipeline/symbols
     - pipeline/worldmodel
@@ -339,6 +349,7 @@ stages:
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/dvcfile.py
     - pipeline/stages/evaluate_sim.py
     - pipeline/symbols
     - pipeline/worldmodel
@@ -412,6 +423,7 @@ stages:
     - pipeline/stages/__init__.py
     - pipeline/stages/ablations.py
     - pipeline/stages/common.py
+    - pipeline/stages/dvcfile.py
     - pipeline/symbols
     - pipeline/worldmodel
     params:
@@ -455,6 +467,7 @@ stages:
     - pipeline/stages/__init__.py
     - pipeline/stages/belief_correction.py
     - pipeline/stages/common.py
+    - pipeline/stages/dvcfile.py
     - pipeline/symbols
     params:
     - belief_correction
@@ -499,6 +512,7 @@ stages:
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/dvcfile.py
     - pipeline/stages/success_rate.py
     - pipeline/symbols
     - pipeline/worldmodel
@@ -578,6 +592,7 @@ stages:
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
+    - pipeline/stages/dvcfile.py
     - pipeline/stages/report.py
     - pipeline/symbols
     - pipeline/worldmodel

@@ -5,11 +5,11 @@ import pytest
 import yaml
 
 from pipeline.errors import ConfigError
-from pipeline.stages import common
+from pipeline.stages import dvcfile
 from pipeline.stages.common import stage_io
 
 FOUNDATION = ("pipeline/schemas.py", "pipeline/io.py", "pipeline/config.py", "pipeline/params.py",
-              "pipeline/errors.py", "pipeline/stages/common.py")
+              "pipeline/errors.py", "pipeline/stages/common.py", "pipeline/stages/dvcfile.py")
 
 
 def test_lookup_by_suffix_and_undeclared_paths_are_errors(tmp_path, monkeypatch):
@@ -31,7 +31,7 @@ def test_lookup_by_suffix_and_undeclared_paths_are_errors(tmp_path, monkeypatch)
 
 
 def test_every_stage_lists_the_foundation_modules():
-    spec = yaml.safe_load(common._ROOT_DVC.read_text())
+    spec = yaml.safe_load(dvcfile.ROOT_DVC.read_text())
     for name, st in spec["stages"].items():
         missing = [f for f in FOUNDATION if f not in st["deps"]]
         assert not missing, (name, missing)
@@ -39,7 +39,7 @@ def test_every_stage_lists_the_foundation_modules():
 
 def test_no_timing_output_is_declared():
     """Wall-clock numbers vary run to run: no declared output may hold them (a fresh repro keeps dvc.lock)."""
-    text = common._ROOT_DVC.read_text()
+    text = dvcfile.ROOT_DVC.read_text()
     assert "timings" not in text and "latency" not in text
 
 
@@ -48,8 +48,8 @@ def test_every_stage_lists_every_pipeline_module_its_code_imports():
     re-runs the stage (a file, or a directory the stage lists)."""
     from tools.dvc_deps import closure, stage_module
 
-    root = common._ROOT_DVC.parent
-    spec = yaml.safe_load(common._ROOT_DVC.read_text())
+    root = dvcfile.ROOT_DVC.parent
+    spec = yaml.safe_load(dvcfile.ROOT_DVC.read_text())
     for name, st in spec["stages"].items():
         deps = [str(d) for d in st["deps"]]
         missing = sorted(f for f in closure(stage_module(st), root)

@@ -75,7 +75,7 @@ def test_every_stage_tracks_the_params_sections_it_reads():
     """Each stage's `setup(name, sections)` call against its dvc.yaml `params:` (the check setup itself makes)."""
     import ast
 
-    from pipeline.stages.common import missing_params
+    from pipeline.stages.dvcfile import missing_params
 
     calls = []
     for f in sorted((ROOT / "pipeline/stages").glob("*.py")):
