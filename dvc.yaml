@@ -262,6 +262,7 @@ stages:
     - pipeline/io.py
     - pipeline/params.py
     - pipeline/reduce.py
+    - pipeline/reports/common.py
     - pipeline/reports/figures.py
     - pipeline/scenarios.py
     - pipeline/schemas.py

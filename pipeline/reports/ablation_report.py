@@ -56,7 +56,8 @@ def ablation_section(ab: dict) -> tuple[list[Table], list[Figure]]:
     note = (f"Every variant plans the same {d.get('missions', '–')} unseen test missions (plan level: allocation, "
             f"orders and each UAV's first motion decision); plan cost under the expert's own objective over the "
             f"expert's demonstration. The default rule: {ab.get('rule')}. Decision shares over each level's decisions "
-            "(a route decision per UAV): \"argmin Δ\" = the executed candidate within 0.05 nats of the least Δ; \"tie\" = "
+            "(a route decision per UAV): \"argmin Δ\" = the executed candidate within 0.05 nats of the least Δ; "
+            "\"tie\" = "
             "the cost tie-break chose a candidate other than the least score; \"model\" = the allocation came from a "
             "phrase or a word cover of the world model, not a sweep. Plan latency per variant (measured on this "
             "machine, so not in this file): reports/timings/latency.md. Source: reports/eval/ablations.json.")
@@ -65,7 +66,7 @@ def ablation_section(ab: dict) -> tuple[list[Table], list[Figure]]:
                      "motion", "tie mission", "route", "motion", "model allocation"], rows, note=note)]
     curve, mo = ab.get("learning_curve", []), ab.get("learning_curve_model_only", [])
     flat = by.get("flat", {})
-    cap = (f"Plan cost / expert's on the test missions (mean, 95 % interval) against the number of training "
+    cap = ("Plan cost / expert's on the test missions (mean, 95 % interval) against the number of training "
            "demonstrations the world model was fitted on (nested subsets: "
            + ", ".join(f"{r['demonstrations']:,} → {fmt(r['cost_vs_expert'], 3)}" for r in curve)
            + "); model only (no sweeps, generic orders or polish): "

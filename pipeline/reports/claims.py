@@ -8,8 +8,8 @@ input and watch its verdict flip (tests/evaluation/test_claims.py)."""
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 from pipeline.reports.report import Claim, fmt
 

@@ -38,10 +38,11 @@ def new_figure(w: float, h: float) -> Figure:
     return fig
 
 
-def save_figure(fig: Figure, path: str | Path, dpi: int = 110, crop: bool = False) -> Path:
-    """Write ``fig`` atomically as PNG; ``crop`` grows/crops the canvas to every artist (legends placed
-    outside the axes)."""
-    fig.tight_layout()
+def save_figure(fig: Figure, path: str | Path, dpi: int = 110, crop: bool = False,
+                rect: tuple[float, float, float, float] = (0, 0, 1, 1)) -> Path:
+    """Write ``fig`` atomically as PNG (no timestamp: the same bytes every run); ``crop`` grows/crops the canvas to
+    every artist (legends placed outside the axes); ``rect``: the part of the canvas the axes are laid out in."""
+    fig.tight_layout(rect=rect)
     with atomic_path(path, ".png") as tmp:
         fig.savefig(tmp, format="png", dpi=dpi, metadata={"Software": None},
                     **({"bbox_inches": "tight", "pad_inches": 0.1} if crop else {}))

@@ -18,7 +18,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from scipy import sparse
 
-from pipeline.io import atomic_path
+from pipeline.reports.common import save_figure
 
 __all__ = ["aggregate_matrix", "heatmap", "worldmodel_figures", "WORLDMODEL_FIGURES", "LETTER_NOTE"]
 
@@ -107,10 +107,7 @@ def heatmap(matrix: np.ndarray, row_labels: list[str], col_labels: list[str], ti
                  extend="max" if matrix.max() > vmax else "neither")
     if note:
         fig.text(0.01, 0.005, note, fontsize=5.5, wrap=True, va="bottom")
-    fig.tight_layout(rect=(0, 0.06 if note else 0, 1, 1))
-    with atomic_path(path, ".png") as tmp:
-        fig.savefig(tmp, format="png", metadata={"Software": None})
-    return Path(path)
+    return save_figure(fig, path, rect=(0, 0.06 if note else 0, 1, 1))
 
 
 def worldmodel_figures(wm, outdir: str | Path, top_k: int = 15) -> list[Path]:

@@ -13,8 +13,8 @@ from matplotlib.colors import ListedColormap
 
 from pipeline.reports.common import UAV_COLOURS, new_figure, save_figure
 
-__all__ = ["has_truth", "transitions_figure", "label_errors_figure", "labels_figure", "trajectory_figure", "path_figure",
-           "layout_figure", "success_figure", "note_figure"]
+__all__ = ["has_truth", "transitions_figure", "label_errors_figure", "labels_figure", "trajectory_figure",
+           "path_figure", "layout_figure", "success_figure", "note_figure", "belief_figures", "success_figures"]
 
 
 def note_figure(path: str | Path, text: str) -> Path:

@@ -9,8 +9,15 @@ import numpy as np
 import polars as pl
 from matplotlib.patches import Circle
 
-from pipeline.reports.common import (PLANNER_COLOURS, PLANNER_LABELS, UAV_COLOURS, draw_flight, draw_scene, new_figure,
-                                     save_figure)
+from pipeline.reports.common import (
+    PLANNER_COLOURS,
+    PLANNER_LABELS,
+    UAV_COLOURS,
+    draw_flight,
+    draw_scene,
+    new_figure,
+    save_figure,
+)
 
 __all__ = [
     "fig4_tables",
@@ -251,7 +258,7 @@ def trajectories_figure(panels: list[tuple[object, dict[str, pl.DataFrame]]], pa
 def by_n_figure(tables: dict[str, tuple[str, list[dict]]], planners, path: str | Path, title: str) -> Path:
     """Figs. 13–15: a metric by N bucket for every planner, mean with its 95 % interval."""
     fig = new_figure(5.2 * len(tables), 3.8)
-    for i, (name, (label, rows)) in enumerate(tables.items()):
+    for i, (label, rows) in enumerate(tables.values()):
         ax = fig.add_subplot(1, len(tables), i + 1)
         N = np.array([r["N"] for r in rows], dtype=float)
         for j, p in enumerate(planners):

@@ -105,8 +105,8 @@ def fig02_solution(inp: SimReportInputs) -> Figure:
     solved = set(inp.demo_costs["mission_id"].to_list())
     big = max((m for m in ms.values() if m.mission_id in solved), key=lambda m: (m.n_targets, -m.mission_id))
     c = inp.demo_costs.filter(pl.col("mission_id") == big.mission_id).row(0, named=True)
-    solution_figure(big, inp.demo_plans.filter(pl.col("mission_id") == big.mission_id), inp.trajectories(big.mission_id),
-                    c, inp.fig_dir / "fig02_ga_rf_solution.png")
+    solution_figure(big, inp.demo_plans.filter(pl.col("mission_id") == big.mission_id),
+                    inp.trajectories(big.mission_id), c, inp.fig_dir / "fig02_ga_rf_solution.png")
     return Figure(
         "figures/fig02_ga_rf_solution.png",
         "Fig. 2 — a GA–RF expert solution",
