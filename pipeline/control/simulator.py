@@ -39,6 +39,7 @@ from pipeline.control.decision import Decision, OnlinePlanner
 from pipeline.control.field import R_DEPOT, R_DMIN, R_DSAT, R_KATT, R_VMAX, field_at
 from pipeline.control.filters import FilterConfig, LagModel, make_filter, measurement_noise
 from pipeline.scenarios import MissionInstance
+from pipeline.schemas import polars_schema
 
 __all__ = ["SimConfig", "NewTarget", "SimResult", "Simulator", "Status", "simulate", "ref_point", "SIM_LOG_COLUMNS"]
 
@@ -67,9 +68,8 @@ class NewTarget:
     xyz: tuple                  # its position (x, y[, z])
 
 
-SIM_LOG_COLUMNS = {"uav_id": pl.Int32, "t": pl.Float64, "x": pl.Float64, "y": pl.Float64, "z": pl.Float64,
-                   "vx": pl.Float64, "vy": pl.Float64, "vz": pl.Float64, "x_est": pl.Float64, "y_est": pl.Float64,
-                   "z_est": pl.Float64, "leg": pl.Int32, "letter": pl.Int32, "delta": pl.Float64}
+# the per-tick log's columns (table ``sim_log`` without its mission_id and planner: pipeline/schemas.py)
+SIM_LOG_COLUMNS = {k: v for k, v in polars_schema("sim_log").items() if k not in ("mission_id", "planner")}
 
 
 D = TypeVar("D", bound=Decision)

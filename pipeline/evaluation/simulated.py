@@ -32,7 +32,7 @@ from pipeline.evaluation.metrics import (
 )
 from pipeline.parallel import map_chunks
 from pipeline.scenarios import MissionInstance, n_bucket
-from pipeline.schemas import schema
+from pipeline.schemas import polars_schema, schema
 
 if TYPE_CHECKING:
     from pipeline.baselines.solvers import KnownPlan
@@ -344,51 +344,10 @@ def evaluate(
     )
 
 
-PLAN_COLUMNS = {
-    "mission_id": pl.Int64,
-    "n_targets": pl.Int32,
-    "planner": pl.Utf8,
-    "phase": pl.Utf8,
-    "n_uavs": pl.Int32,
-    "distance": pl.Float64,
-    "completion_s": pl.Float64,
-    "objective": pl.Float64,
-    "division_ari": pl.Float64,
-    "order_tau": pl.Float64,
-    "order_ned": pl.Float64,
-    "order_tau_undirected": pl.Float64,
-    "delta_mission": pl.Float64,
-    "delta_route": pl.Float64,
-    "delta_motion": pl.Float64,
-    "delta_total": pl.Float64,
-}
-FLIGHT_COLUMNS = {
-    "mission_id": pl.Int64,
-    "n_targets": pl.Int32,
-    "planner": pl.Utf8,
-    "filter": pl.Utf8,
-    "new_target": pl.Boolean,
-    "makespan": pl.Float64,
-    "flown_distance": pl.Float64,
-    "min_sep": pl.Float64,
-    "sep_violation_s": pl.Float64,
-    "min_obs_clear": pl.Float64,
-    "inside_obstacle_s": pl.Float64,
-    "n_flagged": pl.Int32,
-    "rmse_est": pl.Float64,
-    "rmse_raw": pl.Float64,
-    "heading_rate": pl.Float64,
-    "jerk": pl.Float64,
-    "motion_delta": pl.Float64,
-    "n_decisions": pl.Int32,
-    "n_uavs": pl.Int32,
-    "motion_flat_share": pl.Float64,
-    "motion_argmin_share": pl.Float64,
-    "delta_pre": pl.Float64,
-    "delta_post": pl.Float64,
-    "delta_late": pl.Float64,
-}
-TIMING_COLUMNS = {"mission_id": pl.Int64, "planner": pl.Utf8, "phase": pl.Utf8, "latency_s": pl.Float64}
+# the tables' columns and types: one declaration, in pipeline/schemas.py
+PLAN_COLUMNS = polars_schema("sim_runs")
+FLIGHT_COLUMNS = polars_schema("sim_flights")
+TIMING_COLUMNS = polars_schema("sim_timings")
 
 
 def _frame(rows: list[dict], schema: dict) -> pl.DataFrame:
