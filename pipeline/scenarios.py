@@ -328,6 +328,9 @@ def missions_from_tables(missions: pl.DataFrame, targets: pl.DataFrame, obstacle
 
 def n_bucket(n_targets: int | np.ndarray, edges=(10, 20, 30, 40, 50)):
     """Bucket of N used across the project: nearest of the paper's sizes 10, 20, ..., 50."""
+    if isinstance(n_targets, (int, np.integer)):        # the online planner's scalar path: no array round trip
+        n = int(n_targets)
+        return int(min(edges, key=lambda v: abs(n - v)))  # the first of equally near sizes, as argmin
     e = np.asarray(edges)
     n = np.asarray(n_targets)
     idx = np.abs(n[..., None] - e).argmin(-1)

@@ -167,15 +167,21 @@ def _parts(columns) -> list[dict]:
     return list(columns) if isinstance(columns, list) else [columns]
 
 
+def _column(part, key: str, default=()):
+    """One column of a record part; a zero-argument callable (a column built on first read) is called."""
+    v = part.get(key, default)
+    return v() if callable(v) else v
+
+
 def _level_stats(columns, tol: float) -> dict:
     """(n, argmin, tie, flat) counts over the decisions of one level record (see the module docstring)."""
     n = arg = tie = flat = 0
     for part in _parts(columns):
         if "delta" not in part:
             continue
-        delta = np.asarray(part["delta"], dtype=float)
-        score = np.asarray(part["score"], dtype=float)
-        sel = np.asarray(part["selected"], dtype=bool)
+        delta = np.asarray(_column(part, "delta"), dtype=float)
+        score = np.asarray(_column(part, "score"), dtype=float)
+        sel = np.asarray(_column(part, "selected"), dtype=bool)
         if not sel.any() or not np.isfinite(delta).any():
             continue
         i = int(np.flatnonzero(sel)[0])
@@ -196,7 +202,7 @@ def decision_stats(decision, tol: float) -> dict:
         st = _level_stats(rec.columns if rec is not None else [], tol)
         out.update({f"{lvl}_{k}": v for k, v in st.items()})
     m = _parts(decision.records["mission"].columns)
-    src = [s for part in m for s, on in zip(part.get("source", []), part["selected"]) if on]
+    src = [s for part in m for s, on in zip(_column(part, "source"), part["selected"]) if on]
     out["mission_model"] = int(bool(src) and not str(src[0]).startswith("sweep"))
     return out
 

@@ -38,12 +38,12 @@ from pipeline.inference.belief import Belief, score, score_row, select
 from pipeline.inference.config import MissionLevelConfig
 from pipeline.inference.lexicon import Lexicon, Support, _popcount64
 from pipeline.inference.scene import Scene
-from pipeline.inference.tours import nn_order, tour_length, two_opt
+from pipeline.inference.tours import insertion_deltas, nn_order, tour_length, two_opt
 from pipeline.symbols.mission import context_key
 from pipeline.worldmodel import NOVELTY_ID
 
-__all__ = ["Allocation", "MissionResult", "mission_candidates", "score_allocations", "q_candidates",
-           "MissionScorer"]
+__all__ = ["Allocation", "Allocations", "MissionResult", "mission_candidates", "score_allocations", "q_candidates",
+           "MissionScorer", "fleet_insertions"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,6 +63,38 @@ class Allocation:
         return tuple(ids[self.assign == j] for j in range(self.q))
 
 
+@dataclass(frozen=True, eq=False)
+class Allocations:
+    """The candidate allocations of one instance: row i of ``assign`` is candidate i's UAV slot of every target
+    (numbered by first appearance); ``blocks`` name where each row came from, as (first row, label, separator):
+    row i of a block starting at row s is ``f"{label}{separator}{i - s}"`` (before deduplication; ``row`` maps
+    a candidate to its row then)."""
+
+    assign: np.ndarray          # (k, N) int64
+    row: np.ndarray             # (k,) row of each candidate before deduplication
+    blocks: tuple[tuple[int, str, str], ...]
+
+    def __len__(self) -> int:
+        return len(self.assign)
+
+    @property
+    def q(self) -> np.ndarray:
+        """Swarm size of every candidate."""
+        return self.assign.max(axis=1) + 1 if self.assign.shape[1] else np.zeros(len(self.assign), dtype=np.int64)
+
+    def source(self, i: int) -> str:
+        r = int(self.row[i])
+        start, label, sep = next(b for b in reversed(self.blocks) if b[0] <= r)
+        return f"{label}{sep}{r - start}"
+
+    @property
+    def sources(self) -> list[str]:
+        return [self.source(i) for i in range(len(self))]
+
+    def __getitem__(self, i: int) -> Allocation:
+        return Allocation(self.assign[i], self.source(i))
+
+
 @njit(cache=True)
 def _canon_rows(A):
     """Relabel every row's slots by first appearance (so equal partitions give equal rows)."""
@@ -80,24 +112,85 @@ def _canon_rows(A):
 
 
 @njit(cache=True)
+def _first_equal_rows(keys):
+    """Index of the first row equal to each row of ``keys`` (n, W) uint64 (an open-addressing hash table)."""
+    rows, W = keys.shape
+    size = 1
+    while size < 2 * rows:
+        size *= 2
+    table = np.full(size, -1, np.int64)
+    rep = np.empty(rows, np.int64)
+    for r in range(rows):
+        h = np.uint64(0)
+        for w in range(W):
+            h = (h ^ keys[r, w]) * np.uint64(0x9E3779B97F4A7C15)
+        k = np.int64(h >> np.uint64(40)) & (size - 1)
+        while True:
+            j = table[k]
+            if j < 0:
+                table[k] = r
+                rep[r] = r
+                break
+            same = True
+            for w in range(W):
+                if keys[j, w] != keys[r, w]:
+                    same = False
+                    break
+            if same:
+                rep[r] = j
+                break
+            k = (k + 1) & (size - 1)
+    return rep
+
+
+@njit(cache=True)
+def _same_groups(A, qmax):
+    """Row a·qmax + g of every (allocation a, slot g): the first such row with the same set of targets (−1 for an
+    empty slot), the sets as bitsets of target ids."""
+    na, n = A.shape
+    bits = np.zeros((na * qmax, n // 64 + 1), np.uint64)
+    for a in range(na):
+        for i in range(n):
+            t = i + 1
+            bits[a * qmax + A[a, i], t >> 6] |= np.uint64(1) << np.uint64(t & 63)
+    rep = _first_equal_rows(bits)
+    for r in range(na * qmax):
+        empty = True
+        for w in range(bits.shape[1]):
+            if bits[r, w]:
+                empty = False
+                break
+        if empty:
+            rep[r] = -1
+    return rep
+
+
+@njit(cache=True)
 def alloc_stats(C, D, O, letters, A, qmax):
     """Per allocation row of ``A`` and slot: tour length (D), length inside obstacles (O), target count and
-    letter bitmask, the tour being nearest neighbour + 2-opt on C (the cost estimate of the mission level)."""
+    letter bitmask, the tour being nearest neighbour + 2-opt on C (the cost estimate of the mission level).
+    A group several candidates share is toured once."""
     na, n = A.shape
     L = np.zeros((na, qmax))
     Ob = np.zeros((na, qmax))
     cnt = np.zeros((na, qmax))
     masks = np.zeros((na, qmax), np.uint64)
+    rep = _same_groups(A, qmax)
     buf = np.empty(n, np.int64)
     for a in range(na):
         for g in range(qmax):
+            r = rep[a * qmax + g]
+            if r < 0:
+                continue
+            if r != a * qmax + g:
+                ra, rg = r // qmax, r % qmax
+                L[a, g], Ob[a, g], cnt[a, g], masks[a, g] = L[ra, rg], Ob[ra, rg], cnt[ra, rg], masks[ra, rg]
+                continue
             k = 0
             for i in range(n):
                 if A[a, i] == g:
                     buf[k] = i + 1
                     k += 1
-            if k == 0:
-                continue
             tour = two_opt(C, nn_order(C, buf[:k].copy(), 0))
             L[a, g] = tour_length(D, tour)
             Ob[a, g] = tour_length(O, tour)
@@ -127,8 +220,14 @@ class MissionResult:
 @njit(cache=True)
 def _mission_rows(masks, cost, wmasks, c_hat, log_p, tau, kappa, beta):
     """J(o, w, a_g) = d_J(σ(a_g), w) + κ max(0, c − ĉ_w)/ĉ_w per group row and context word (column 0 = ∅,
-    J = τ), scored by :func:`pipeline.inference.belief.score_row`; returns the Belief arrays and min J."""
+    J = τ), scored by :func:`pipeline.inference.belief.score_row`; returns the Belief arrays and min J. Rows of
+    equal (mask, cost) are scored once (at N = 50 a plan has ~660 groups, ~270 distinct; a new target's fleet rows
+    differ from each other in one UAV)."""
     n, k = masks.shape[0], wmasks.shape[0]
+    keys = np.empty((n, 2), np.uint64)
+    keys[:, 0] = masks
+    keys[:, 1] = cost.view(np.uint64)
+    rep = _first_equal_rows(keys)
     delta = np.empty(n)
     surpr = np.empty(n)
     mapi = np.empty(n, np.int64)
@@ -137,6 +236,11 @@ def _mission_rows(masks, cost, wmasks, c_hat, log_p, tau, kappa, beta):
     jmin = np.empty(n)
     a = np.empty(k + 1)
     for i in range(n):
+        r = rep[i]
+        if r != i:
+            delta[i], surpr[i], mapi[i], mapm[i], novel[i], jmin[i] = (delta[r], surpr[r], mapi[r], mapm[r],
+                                                                       novel[r], jmin[r])
+            continue
         a[0] = -beta * tau
         lo = tau
         for j in range(k):
@@ -156,12 +260,19 @@ def _mission_rows(masks, cost, wmasks, c_hat, log_p, tau, kappa, beta):
 def _assign_rows(masks, rots, letters, theta, centre_ang, k_theta, k_r):
     """Word index of every target for every rotation r of the words ``masks`` (Q,) -> (R, N): a word
     containing the target's letter (angularly nearest if several), else the angularly nearest word; the
-    angle of a word is the circular mean of its letters' sector centres."""
+    angle of a word is the circular mean of its letters' sector centres. (A target whose letter one word
+    alone contains needs no angle: an angular distance is at most π, the penalty of a word without the
+    letter 2π.)"""
     Q, R, N = masks.shape[0], rots.shape[0], letters.shape[0]
     L = k_theta * k_r
     out = np.empty((R, N), np.int64)
     rm = np.empty(Q, np.uint64)
     wa = np.empty(Q)
+    cc = np.empty(L)
+    ss = np.empty(L)
+    for b in range(L):
+        cc[b] = np.cos(centre_ang[b])
+        ss[b] = np.sin(centre_ang[b])
     full = (np.uint64(1) << np.uint64(k_theta)) - np.uint64(1)
     for ri in range(R):
         r = np.uint64(rots[ri])
@@ -177,20 +288,98 @@ def _assign_rows(masks, rots, letters, theta, centre_ang, k_theta, k_r):
             sx, sy = 0.0, 0.0
             for b in range(L):
                 if (m >> np.uint64(b)) & np.uint64(1):
-                    sx += np.cos(centre_ang[b])
-                    sy += np.sin(centre_ang[b])
+                    sx += cc[b]
+                    sy += ss[b]
             wa[q] = np.arctan2(sy, sx)
         for i in range(N):
+            bit = np.uint64(letters[i])
+            n_in, only = 0, 0
+            for q in range(Q):
+                if (rm[q] >> bit) & np.uint64(1):
+                    n_in += 1
+                    only = q
+            if n_in == 1:
+                out[ri, i] = only
+                continue
             best, bq = np.inf, 0
             for q in range(Q):
+                if n_in > 1 and not ((rm[q] >> bit) & np.uint64(1)):
+                    continue
                 d = theta[i] - wa[q]
                 v = abs(np.arctan2(np.sin(d), np.cos(d)))
-                if not ((rm[q] >> np.uint64(letters[i])) & np.uint64(1)):
+                if n_in == 0:
                     v += 2 * np.pi
                 if v < best:
                     best, bq = v, q
             out[ri, i] = bq
     return out
+
+
+@njit(cache=True)
+def fleet_insertions(D, O, routes, lens, visited, new, w_safe, masks, bit):
+    """The fleet after each candidate UAV takes the new target ``new`` (the mission level of a new target).
+
+    Candidates: every flying UAV (``lens`` > 0), then the first unused one (unused UAVs are interchangeable). A
+    candidate inserts ``new`` where D + w_safe · O grows least, after its first ``visited`` targets. ``routes``
+    are padded rows (lengths ``lens``), ``masks`` the fleet's mission-word bitmasks and ``bit`` the new target's
+    letter bit. Returns the candidates, the insertion index per fleet UAV, and per candidate row the fleet's
+    flying flags, tour lengths on D and inside obstacles (O), target counts and bitmasks after the insertion."""
+    n_fleet = lens.shape[0]
+    n_fly, unused = 0, -1
+    for q in range(n_fleet):
+        if lens[q] > 0:
+            n_fly += 1
+        elif unused < 0:
+            unused = q
+    n_cand = n_fly + (1 if unused >= 0 else 0)
+    cand = np.empty(n_cand, np.int64)
+    j = 0
+    for q in range(n_fleet):
+        if lens[q] > 0:
+            cand[j] = q
+            j += 1
+    if unused >= 0:
+        cand[j] = unused
+    length = np.zeros(n_fleet)
+    inside = np.zeros(n_fleet)
+    count = np.zeros(n_fleet)
+    for q in range(n_fleet):
+        if lens[q] > 0:
+            length[q] = tour_length(D, routes[q, : lens[q]])
+            inside[q] = tour_length(O, routes[q, : lens[q]])
+            count[q] = lens[q]
+    insert_at = np.zeros(n_fleet, np.int64)
+    fly = np.empty((n_cand, n_fleet), np.bool_)
+    len_after = np.empty((n_cand, n_fleet))
+    in_after = np.empty((n_cand, n_fleet))
+    count_after = np.empty((n_cand, n_fleet))
+    masks_after = np.empty((n_cand, n_fleet), np.uint64)
+    for j in range(n_cand):
+        q = cand[j]
+        r = routes[q, : lens[q]]
+        lo = min(visited[q], lens[q])
+        dl = insertion_deltas(D, r, new)
+        di = insertion_deltas(O, r, new)
+        best, k = np.inf, lo
+        for i in range(lo, lens[q] + 1):
+            v = dl[i] + w_safe * di[i]
+            if v < best or v != v:
+                best, k = v, i
+                if v != v:
+                    break
+        insert_at[q] = k
+        for p in range(n_fleet):
+            fly[j, p] = lens[p] > 0
+            len_after[j, p] = length[p]
+            in_after[j, p] = inside[p]
+            count_after[j, p] = count[p]
+            masks_after[j, p] = masks[p]
+        fly[j, q] = True
+        len_after[j, q] += dl[k]
+        in_after[j, q] += di[k]
+        count_after[j, q] += 1
+        masks_after[j, q] |= bit
+    return cand, insert_at, fly, len_after, in_after, count_after, masks_after
 
 
 def _wrap(a):
@@ -247,14 +436,20 @@ def _covers(lex: Lexicon, ctx: int, q: int, n: int, present: int) -> np.ndarray:
 
 
 def mission_candidates(lex: Lexicon, scene: Scene, config: MissionLevelConfig, qs: list[int],
-                       centres: np.ndarray) -> list[Allocation]:
+                       centres: np.ndarray) -> Allocations:
     """Candidate allocations of the instance's targets (deduplicated, first occurrence kept)."""
     wm = lex.wm
     n = scene.n
     present = lex.mask_of_letters(scene.letters[1:])
     rots = np.arange(lex.k_theta if config.rotations else 1)
     centre_ang = np.arctan2(centres[:, 1], centres[:, 0])
-    rows, sources = [], []
+    rows: list[np.ndarray] = []
+    blocks: list[tuple[int, str, str]] = []
+
+    def add(block: np.ndarray, label: str, sep: str) -> None:
+        blocks.append((sum(len(r) for r in rows), label, sep))
+        rows.append(block)
+
     for q in qs:
         ctx = wm.symbol_id("context", context_key(n, q))
         word_sets: list[tuple[str, np.ndarray]] = []
@@ -267,24 +462,23 @@ def mission_candidates(lex: Lexicon, scene: Scene, config: MissionLevelConfig, q
             for i, m in enumerate(_covers(lex, ctx, q, config.n_covers, present)):
                 word_sets.append((f"cover:{i}", m))
         for src, masks in word_sets:
-            rows.append(_assign_rows(masks, rots, scene.letters[1:], scene.theta[1:], centre_ang, lex.k_theta,
-                                     lex.grid.k_r))
-            sources += [f"{src}@{int(r)}" for r in rots]
+            add(_assign_rows(masks, rots, scene.letters[1:], scene.theta[1:], centre_ang, lex.k_theta, lex.grid.k_r),
+                src, "@")
         if config.n_sweeps:
-            rows.append(_sweeps(scene, n, q, config.n_sweeps))
-            sources += [f"sweep:{s}" for s in range(config.n_sweeps)]
+            add(_sweeps(scene, n, q, config.n_sweeps), "sweep", ":")
     if not rows:
         # the model offers no allocation for any swarm size (a context no demonstration covers) and sweeps are off:
         # one sweep per size, so that a plan still exists (as the route level falls back to its generic orders)
         for q in qs:
-            rows.append(_sweeps(scene, n, q, 1))
-            sources.append("sweep:0")
+            add(_sweeps(scene, n, q, 1), "sweep", ":")
     if not rows:
-        return []
+        return Allocations(np.zeros((0, n), np.int64), np.zeros(0, np.int64), ())
     A = _canon_rows(np.ascontiguousarray(np.vstack(rows).astype(np.int64)))
-    _, first = np.unique(A, axis=0, return_index=True)
-    keep = np.sort(first)
-    return [Allocation(A[i], sources[i]) for i in keep]
+    first: dict[bytes, int] = {}
+    for i, r in enumerate(A):
+        first.setdefault(r.tobytes(), i)
+    keep = np.fromiter(first.values(), dtype=np.int64, count=len(first))
+    return Allocations(A[keep], keep, tuple(blocks))
 
 
 def _sweeps(scene: Scene, n: int, q: int, k: int) -> np.ndarray:
@@ -294,12 +488,14 @@ def _sweeps(scene: Scene, n: int, q: int, k: int) -> np.ndarray:
     step = max(1, n // max(1, q * k))
     part = np.repeat(np.arange(q), [len(c) for c in np.array_split(np.arange(n), q)])
     sw = np.empty((k, n), dtype=np.int64)
+    idx = np.arange(n)
     for s in range(k):
-        sw[s, np.roll(order, -s * step)] = part
+        sw[s, order[(idx + s * step) % n]] = part          # np.roll(order, -s·step)
     return sw
 
 
 # --------------------------------------------------------------------------------------------- scoring
+
 class MissionScorer:
     """Costs and mismatches of UAV groups against the context's mission words, for one instance."""
 
@@ -333,16 +529,11 @@ class MissionScorer:
 
     def beliefs(self, ctx: int, masks: np.ndarray, cost: np.ndarray) -> tuple[Belief, np.ndarray, Support]:
         """Belief of every UAV group (rows: letter mask, cost) over the context's mission words ->
-        (Belief, the best-matching word's J per row, the support). Equal (mask, cost) rows are scored once
-        (at N = 50 a plan has ~660 groups, ~270 distinct) and J is formed inside the kernel, never stored."""
+        (Belief, the best-matching word's J per row, the support); J is formed inside the kernel, never stored."""
         sup, wmasks, c_hat = self._context_arrays(ctx)
-        key = np.empty(len(masks), dtype=[("m", np.uint64), ("c", np.float64)])
-        key["m"], key["c"] = masks, cost
-        uk, inv = np.unique(key, return_inverse=True)
-        out = _mission_rows(np.ascontiguousarray(uk["m"]), np.ascontiguousarray(uk["c"]), wmasks, c_hat, sup.log_p,
-                            self.cfg.tau, self.cfg.kappa, self.cfg.beta)
-        inv = inv.reshape(-1)
-        return Belief(*(o[inv] for o in out[:5])), out[5][inv], sup
+        out = _mission_rows(np.ascontiguousarray(masks, dtype=np.uint64), np.ascontiguousarray(cost, dtype=np.float64),
+                            wmasks, c_hat, sup.log_p, self.cfg.tau, self.cfg.kappa, self.cfg.beta)
+        return Belief(*out[:5]), out[5], sup
 
     def swarm_belief(self, qs: np.ndarray, cost: np.ndarray | None = None):
         """Belief over the swarm sizes of the N bucket of every candidate: J(a, q) = |Q_a − q| + κ_plan · e(a)
@@ -360,14 +551,14 @@ class MissionScorer:
         return score(J, sup.log_p, self.cfg.beta)
 
 
-def score_allocations(lex: Lexicon, scene: Scene, allocs: list[Allocation], config: MissionLevelConfig,
+def score_allocations(lex: Lexicon, scene: Scene, allocs: Allocations, config: MissionLevelConfig,
                       rule: str) -> MissionResult:
     """Δ, surprise, score and cost of every candidate allocation; the selected one (DESIGN §5.3)."""
-    if not allocs:
+    if not len(allocs):
         raise ValueError("mission level: no candidate allocation")
     sc = MissionScorer(lex, scene, config)
-    A = np.vstack([a.assign for a in allocs])
-    qs = np.array([a.q for a in allocs])
+    A = allocs.assign
+    qs = allocs.q
     qmax = int(qs.max())
     L, Ob, cnt, masks = alloc_stats(sc.C, scene.D, scene.O, scene.letters, A, qmax)
     used = cnt > 0                                              # (k, qmax); slots 0..q−1 are used
@@ -396,7 +587,7 @@ def score_allocations(lex: Lexicon, scene: Scene, allocs: list[Allocation], conf
     word_ids = np.array([lex.mission_id(int(m)) for m in masks[i, :qi]], dtype=np.int64)
     table = {
         "candidate": np.arange(k, dtype=np.int32),
-        "source": [a.source for a in allocs],
+        "source": lambda: allocs.sources,
         "word": lambda: ["|".join(sorted(lex.mission_word(int(m)) for m in masks[j, : qs[j]])) for j in range(k)],
         "q_used": qs.astype(np.int32),
         "J": mean(j_g), "delta": delta, "surprise": surpr, "score": sc_v, "cost": cost,

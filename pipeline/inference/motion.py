@@ -25,6 +25,8 @@ Each decision (Eqs. motion_action … motion_selection):
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import polars as pl
 from numba import njit
@@ -351,14 +353,15 @@ class MotionLevel:
             self.lex.alpha, self.route_frequencies(int(ctx.route_id)), cfg.top_k, self._repulsive, cfg.tau,
             cfg.kappa, cfg.beta, self.rule == "free_energy", cfg.delta_tie)
         table = None
-        if ctx.record:
-            b = score(J, self._log_prior_masked(observed, int(ctx.route_id)), cfg.beta)
+        if ctx.record:      # the posterior's masses only when the table is read (LevelRecord.candidates)
+            belief = functools.cache(lambda: score(J, self._log_prior_masked(observed, route_id), cfg.beta))
+            route_id = int(ctx.route_id)
             table = {"uav_id": np.full(len(cands), ctx.uav, dtype=np.int32),
                      "candidate": np.arange(len(cands), dtype=np.int32),
-                     "word": [self.words[c] for c in cands], "speed": self.speed[cands],
+                     "word": lambda: [self.words[c] for c in cands], "speed": self.speed[cands],
                      "gain": self.gain[cands], "J": np.min(J[:, 1:], axis=1), "delta": delta,
-                     "surprise": surpr, "score": sc, "cost": cost[cands], "q_map": b.map_mass,
-                     "q_novel": b.novel_mass, "selected": np.arange(len(cands)) == i}
+                     "surprise": surpr, "score": sc, "cost": cost[cands], "q_map": lambda: belief().map_mass,
+                     "q_novel": lambda: belief().novel_mass, "selected": np.arange(len(cands)) == i}
         return MotionChoice(a, self.words[a], U[a].copy(), float(self.speed[a]), float(self.gain[a]),
                             float(delta[i]), float(surpr[i]), float(sc[i]), float(cost[a]), observed, table,
                             float(delta.min()), float(delta.max()))
@@ -379,8 +382,8 @@ class MotionLevel:
     def initial_record(self, decision) -> LevelRecord:
         """The first motion decision of every flying UAV at the depot (plan time)."""
         inst = decision.instance
-        empty = pl.DataFrame(schema={"uav_id": pl.Int32, "candidate": pl.Int32, "word": pl.Utf8})
         if not self.available or not any(decision.routes):
+            empty = pl.DataFrame(schema={"uav_id": pl.Int32, "candidate": pl.Int32, "word": pl.Utf8})
             return LevelRecord("motion", empty, float("nan"), float("nan"))
         par = field_params(inst, self.field)
         depot = np.asarray(inst.depot, dtype=np.float64)

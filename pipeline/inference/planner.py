@@ -23,11 +23,12 @@ from pipeline.expert.config import ExpertConfig
 from pipeline.inference.belief import select, total_abnormality
 from pipeline.inference.config import PlannerConfig
 from pipeline.inference.lexicon import Lexicon
-from pipeline.inference.mission import MissionScorer, mission_candidates, q_candidates, score_allocations
+from pipeline.inference.mission import (MissionScorer, fleet_insertions, mission_candidates, q_candidates,
+                                        score_allocations)
 from pipeline.inference.motion import MotionLevel
 from pipeline.inference.route import RouteScorer, choose_route
 from pipeline.inference.scene import Scene, letter_centres
-from pipeline.inference.tours import insertion_deltas, insertions, tour_length
+from pipeline.inference.tours import insertions, pad
 from pipeline.scenarios import MissionInstance
 from pipeline.worldmodel import WorldModel
 
@@ -143,13 +144,14 @@ class Planner:
         n_fleet = len(decision.routes)
         visited = [0] * n_fleet if visited is None else list(visited)
         routes = [np.asarray(r, dtype=np.int64) for r in decision.routes]
+        padded = pad(routes) if n_fleet else (np.zeros((0, 1), np.int64), np.zeros(0, np.int64))
         ms = MissionScorer(self.lex, scene, self.config.mission)
-        u, swarm_size, mrec = self._insert_mission(decision, scene, ms, routes, visited)
+        u, swarm_size, mrec = self._insert_mission(decision, scene, ms, padded, visited)
         masks = decision.masks.copy()
         masks[u] |= self._letter_bit(scene)
         mids = decision.mission_ids.copy()
         mids[u] = self.lex.mission_id(int(masks[u]))
-        order, rword, rrec = self._insert_route(scene, routes, u, int(mids[u]), int(masks[u]), visited[u])
+        order, rword, rrec = self._insert_route(scene, routes, padded, u, int(mids[u]), int(masks[u]), visited[u])
         new_routes = [r.tolist() for r in routes]
         new_routes[u] = order.tolist()
         rids = decision.route_ids.copy()
@@ -164,42 +166,21 @@ class Planner:
         """The mission-word bit of the new target's spatial letter (the new target is the scene's last node)."""
         return np.uint64(1) << np.uint64(scene.letters[scene.n])
 
-    def _insert_mission(self, decision: PlanDecision, scene: Scene, ms: MissionScorer, routes: list[np.ndarray],
-                        visited: list[int]) -> tuple[int, int, LevelRecord]:
-        """Mission level of a new target: "add it to UAV q" for every UAV of the fleet, each at its cheapest
-        insertion after what it has visited; returns (the chosen UAV, its swarm size, the level's record)."""
+    def _insert_mission(self, decision: PlanDecision, scene: Scene, ms: MissionScorer,
+                        padded: tuple[np.ndarray, np.ndarray], visited: list[int]) -> tuple[int, int, LevelRecord]:
+        """Mission level of a new target: "add it to UAV q" for every UAV of the fleet (``padded`` routes), each at
+        its cheapest insertion after what it has visited; returns (the chosen UAV, its swarm size, the level's
+        record)."""
         cfg = self.config
-        new = scene.n
-        n_fleet = len(routes)
-        flying = np.array([len(r) > 0 for r in routes])
-        length = np.array([tour_length(scene.D, r) if len(r) else 0.0 for r in routes])
-        inside = np.array([tour_length(scene.O, r) if len(r) else 0.0 for r in routes])
-        count = np.array([len(r) for r in routes], dtype=float)
+        R, lens = padded
+        n_fleet = len(lens)
         bit = self._letter_bit(scene)
-        # candidates: every flying UAV, and one unused UAV standing for all of them (they are interchangeable)
-        unused = np.flatnonzero(~flying)
-        cand = np.r_[np.flatnonzero(flying), unused[:1]].astype(np.int64)
+        cand, insert_at, fly, len_after, in_after, count_after, masks_after = fleet_insertions(
+            scene.D, scene.O, R, lens, np.asarray(visited, dtype=np.int64), scene.n, float(cfg.mission.w_safe),
+            decision.masks, bit)
         n_cand = len(cand)
-        insert_at = np.zeros(n_fleet, dtype=np.int64)
-        add_len = np.zeros(n_cand)
-        add_inside = np.zeros(n_cand)
-        for j, q in enumerate(cand):
-            lo = min(visited[q], len(routes[q]))
-            d_len = insertion_deltas(scene.D, routes[q], new)[lo:]
-            d_in = insertion_deltas(scene.O, routes[q], new)[lo:]
-            k = int(np.argmin(d_len + cfg.mission.w_safe * d_in))
-            insert_at[q], add_len[j], add_inside[j] = lo + k, d_len[k], d_in[k]
-        # row j: the fleet after candidate j takes the target
         r = np.arange(n_cand)
-        fly = np.tile(flying, (n_cand, 1))
-        fly[r, cand] = True
-        len_after, in_after, count_after = (np.tile(length, (n_cand, 1)), np.tile(inside, (n_cand, 1)),
-                                            np.tile(count, (n_cand, 1)))
-        len_after[r, cand] += add_len
-        in_after[r, cand] += add_inside
-        count_after[r, cand] += 1
-        masks_after = np.tile(decision.masks, (n_cand, 1))
-        masks_after[r, cand] |= bit
+        unused = np.flatnonzero(lens == 0)
         cost_g = np.where(fly, ms.group_cost(len_after, in_after, count_after), 0.0)
         qs = fly.sum(axis=1)
         d_g = np.zeros((n_cand, n_fleet))
@@ -229,8 +210,8 @@ class Planner:
                  "cost": cost, "insert_at": insert_at.astype(np.int32), "selected": np.arange(n_fleet) == u}
         return u, int(qsz[u]), LevelRecord("mission", table, float(delta[u]), float(surpr[u]))
 
-    def _insert_route(self, scene: Scene, routes: list[np.ndarray], u: int, mission_id: int, mask: int,
-                      n_visited: int) -> tuple[np.ndarray, str, LevelRecord]:
+    def _insert_route(self, scene: Scene, routes: list[np.ndarray], padded: tuple[np.ndarray, np.ndarray], u: int,
+                      mission_id: int, mask: int, n_visited: int) -> tuple[np.ndarray, str, LevelRecord]:
         """Route level of a new target: every insertion index of UAV u's remaining route; returns (the chosen
         order, its route word, the level's record)."""
         cfg = self.config
@@ -239,8 +220,8 @@ class Planner:
         lo = min(n_visited, len(routes[u]))
         idx = np.arange(lo, len(routes[u]) + 1)
         orders = insertions(routes[u], scene.n, lo)
-        others = [routes[q] for q in range(len(routes)) if q != u]
-        costs = rsc.costs(orders, others)
+        keep = np.arange(len(routes)) != u
+        costs = rsc.costs(orders, (padded[0][keep], padded[1][keep]))        # against the other UAVs' routes
         syms = rsc.symbols(orders)
         b, J, _ = rsc.beliefs(sup, c_hat, syms, costs)
         rs = b.delta + b.surprise if cfg.rule == "free_energy" else b.delta

@@ -21,12 +21,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from pipeline.inference.belief import Belief, score, select
 from pipeline.inference.config import RouteLevelConfig
 from pipeline.inference.lexicon import Lexicon, Support, edit_distance_matrix
 from pipeline.inference.scene import Scene
-from pipeline.inference.tours import letter_order, nn_order, pad, route_costs, route_symbols, two_opt
+from pipeline.inference.tours import nn_order, pad, route_costs, route_symbols, two_opt, word_orders
 
 __all__ = ["RouteResult", "RouteScorer", "route_candidates", "choose_route", "instance_scale"]
 
@@ -58,10 +59,14 @@ class RouteScorer:
         o, n = _rows(orders)
         return route_symbols(self.scene.letters, self.scene.xy, o, n, self.eps)
 
-    def costs(self, orders, others: list[np.ndarray]) -> np.ndarray:
-        """c = ω_L L + ω_T J_turn + ω_C J_cross (Eq. route_cost) of every order."""
+    def costs(self, orders, others: list[np.ndarray] | tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        """c = ω_L L + ω_T J_turn + ω_C J_cross (Eq. route_cost) of every order; ``others``: the other UAVs'
+        routes (a list, or padded rows and their lengths)."""
         o, n = _rows(orders)
-        oth, on = pad(others) if others else (np.zeros((0, 1), np.int64), np.zeros(0, np.int64))
+        if isinstance(others, tuple):
+            oth, on = others
+        else:
+            oth, on = pad(others) if others else (np.zeros((0, 1), np.int64), np.zeros(0, np.int64))
         c = self.cfg
         return route_costs(self.C, self.scene.xy, o, n, oth, on, c.w_len, c.w_turn, c.w_cross)
 
@@ -93,13 +98,41 @@ class RouteScorer:
         J[:, 0] = self.cfg.tau
         if len(sup.ids):
             lex = self.lex
-            d = edit_distance_matrix(seq, slen, sense, lex.route_seq[sup.ids], lex.route_len[sup.ids],
-                                     lex.route_sense[sup.ids])
+            u, inv = _distinct_words(seq, slen, sense)        # candidates often share a route word
+            d = edit_distance_matrix(seq[u], slen[u], sense[u], lex.route_seq[sup.ids], lex.route_len[sup.ids],
+                                     lex.route_sense[sup.ids])[inv]
             if scale is None:
                 scale = instance_scale(d, costs, c_hat) if self.cfg.cost_reference == "instance" else 1.0
             ch = c_hat * scale
             J[:, 1:] = d + self.cfg.kappa * np.maximum(0.0, costs[:, None] - ch[None, :]) / ch[None, :]
         return score(J, sup.log_p, self.cfg.beta), J, 1.0 if scale is None else float(scale)
+
+
+@njit(cache=True)
+def _distinct_words(seq, slen, sense):
+    """Rows of the first candidate of every distinct route word, and each candidate's index into them."""
+    n = slen.shape[0]
+    first = np.empty(n, np.int64)
+    inv = np.empty(n, np.int64)
+    k = 0
+    for i in range(n):
+        inv[i] = -1
+        for u in range(k):
+            j = first[u]
+            if slen[j] == slen[i] and sense[j] == sense[i]:
+                same = True
+                for t in range(slen[i]):
+                    if seq[j, t] != seq[i, t]:
+                        same = False
+                        break
+                if same:
+                    inv[i] = u
+                    break
+        if inv[i] < 0:
+            first[k] = i
+            inv[i] = k
+            k += 1
+    return first[:k].copy(), inv
 
 
 def _rows(orders):
@@ -119,35 +152,47 @@ def instance_scale(d: np.ndarray, costs: np.ndarray, c_hat: np.ndarray) -> float
     return float(ratio[ok].min()) if ok.any() else 1.0
 
 
-def _sweep(scene: Scene, group: np.ndarray, ccw: bool) -> np.ndarray:
-    """Targets by polar angle about the depot, starting after the largest angular gap."""
+def _sweeps(scene: Scene, group: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Targets by polar angle about the depot, starting after the largest angular gap: counter-clockwise and
+    clockwise."""
     th = scene.theta[group]
     o = np.argsort(th, kind="stable")
     s = th[o]
-    k = (int(np.argmax(np.diff(np.r_[s, s[0] + 2 * np.pi]))) + 1) % len(s)
-    ordered = np.roll(group[o], -k)
-    return ordered if ccw else ordered[::-1].copy()
+    gap = np.empty(len(s))
+    gap[:-1] = s[1:] - s[:-1]
+    gap[-1] = s[0] + 2 * np.pi - s[-1]
+    k = (int(np.argmax(gap)) + 1) % len(s)
+    g = group[o]
+    ccw = np.concatenate((g[k:], g[:k]))
+    return ccw, ccw[::-1]
+
+
+_MODE_TAGS = ("", ":flow", ":exit", ":nn-exit")     # letter_order's modes 0..3
+_GENERIC = ("nn", "sweep:ccw", "sweep:cw")
 
 
 def route_candidates(lex: Lexicon, scene: Scene, group: np.ndarray, sup: Support, config: RouteLevelConfig,
-                     centres: np.ndarray) -> list[tuple[np.ndarray, str]]:
-    """Candidate orders of ``group`` (target ids), deduplicated."""
-    out: dict[tuple, tuple[np.ndarray, str]] = {}
+                     centres: np.ndarray) -> tuple[np.ndarray, list[str]]:
+    """Candidate orders of ``group`` (target ids) as rows, deduplicated (first occurrence kept), and their
+    sources."""
     group = np.asarray(group, dtype=np.int64)
     C = scene.leg_cost(config.w_obs)          # nearest-neighbour steps avoid obstacle-crossing legs
+    rows = []
+    top = np.zeros(0, dtype=np.int64)
     if config.n_words and len(sup.ids):
         top = sup.ids[np.argsort(-sup.log_p[1:], kind="stable")[: config.n_words]]
-        tl = scene.letters[group]
-        for rid in top:
-            seq = lex.route_seq[rid, : lex.route_len[rid]]
-            for mode, tag in ((0, ""), (1, ":flow"), (2, ":exit"), (3, ":nn-exit")):
-                o = letter_order(C, scene.xy, group, tl, seq, centres, mode)
-                out.setdefault(tuple(o.tolist()), (o, f"word:{int(rid)}{tag}"))
-    if config.generic or not out:
-        for o, name in ((nn_order(C, group, 0), "nn"), (_sweep(scene, group, True), "sweep:ccw"),
-                        (_sweep(scene, group, False), "sweep:cw")):
-            out.setdefault(tuple(o.tolist()), (o, name))
-    return list(out.values())
+        rows.append(word_orders(C, scene.xy, group, scene.letters[group], lex.route_seq[top], lex.route_len[top],
+                                centres))
+    if config.generic or not rows:
+        rows.append(np.vstack([nn_order(C, group, 0), *_sweeps(scene, group)]))
+    orders = np.vstack(rows)
+    first: dict[bytes, int] = {}
+    for i, o in enumerate(orders):
+        first.setdefault(o.tobytes(), i)
+    keep = list(first.values())
+    n_word = 4 * len(top)
+    names = [f"word:{int(top[i // 4])}{_MODE_TAGS[i % 4]}" if i < n_word else _GENERIC[i - n_word] for i in keep]
+    return orders[keep], names
 
 
 def choose_route(scorer: RouteScorer, group: np.ndarray, mission_id: int, mask: int, others: list[np.ndarray],
@@ -159,31 +204,31 @@ def choose_route(scorer: RouteScorer, group: np.ndarray, mission_id: int, mask: 
     order is flown only if the rule prefers it, so what is flown is always what the rule chose."""
     cfg = scorer.cfg
     sup, c_hat = scorer.support(mission_id, mask)
-    cands = route_candidates(scorer.lex, scorer.scene, group, sup, cfg, centres)
+    orders, sources = route_candidates(scorer.lex, scorer.scene, group, sup, cfg, centres)
 
-    def decide(cands):
-        orders = [c[0] for c in cands]
+    def decide(orders):
         costs = scorer.costs(orders, others)
         syms = scorer.symbols(orders)
         b, J, _ = scorer.beliefs(sup, c_hat, syms, costs)
         sc = b.delta + b.surprise if rule == "free_energy" else b.delta
-        return orders, costs, syms, b, J, sc, select(sc, costs, cfg.delta_tie)
+        return costs, syms, b, J, sc, select(sc, costs, cfg.delta_tie)
 
-    orders, costs, syms, b, J, sc, i = decide(cands)
-    if cfg.polish and len(orders[i]) > 3:
+    costs, syms, b, J, sc, i = decide(orders)
+    if cfg.polish and orders.shape[1] > 3:
         p = two_opt(scorer.C, orders[i])
-        if not any(np.array_equal(p, o) for o in orders):
-            cands = cands + [(p, f"polish:{cands[i][1]}")]
-            orders, costs, syms, b, J, sc, i = decide(cands)
+        if not (orders == p).all(axis=1).any():
+            orders = np.vstack([orders, p])
+            sources = sources + [f"polish:{sources[i]}"]
+            costs, syms, b, J, sc, i = decide(orders)
     seq, slen, sense = syms
     n = len(orders)
     table = {
         "uav_id": np.full(n, uav, dtype=np.int32), "candidate": np.arange(n, dtype=np.int32),
-        "source": [c[1] for c in cands],
+        "source": sources,
         "word": lambda: [scorer.word(seq[j], slen[j], sense[j]) for j in range(n)], "J": J.min(axis=1),
         "delta": b.delta, "surprise": b.surprise, "score": sc, "cost": costs, "q_map": b.map_mass,
         "q_novel": b.novel_mass, "selected": np.arange(n) == i}
     word = scorer.word(seq[i], slen[i], sense[i])
     return RouteResult(orders[i], word, scorer.lex.wm.symbol_id("route", word), float(b.delta[i]),
                        float(b.surprise[i]), float(sc[i]), float(costs[i]), sup.parent, table,
-                       cands[i][1].startswith("polish"))
+                       sources[i].startswith("polish"))

@@ -95,6 +95,6 @@ class Scene:
             O[-1, :n1] = o
             O[:n1, -1] = o
         xy = nodes - instance.depot[None, :2]
-        letters = np.r_[self.letters, grid.letters(xy[-1:, 0], xy[-1:, 1])].astype(np.int64)
-        theta = np.r_[self.theta, np.arctan2(xy[-1, 1], xy[-1, 0])]
+        letters = np.concatenate((self.letters, grid.letters(xy[-1:, 0], xy[-1:, 1]).astype(np.int64)))
+        theta = np.concatenate((self.theta, [np.arctan2(xy[-1, 1], xy[-1, 0])]))
         return Scene(instance, D, O, xy, letters, theta)

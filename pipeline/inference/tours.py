@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["tour_length", "nn_order", "two_opt", "turn_total", "self_crossings", "insertion_deltas",
-           "letter_order", "segments_cross", "crossings_between", "route_symbols", "route_costs", "pad",
+           "letter_order", "word_orders", "segments_cross", "crossings_between", "route_symbols", "route_costs", "pad",
            "insertions"]
 
 
@@ -138,6 +138,12 @@ def letter_order(D, xy, targets, t_letter, seq, centre, mode):
     letter centre (1), by nearest neighbour backwards from the next letter's centre (2: the occurrence
     ends next to where the route goes on), or by nearest neighbour forwards with the target nearest the
     next letter's centre kept for last (3)."""
+    return _order_occurrences(D, xy, targets, _occurrences(xy, targets, t_letter, seq, centre), seq, centre, mode)
+
+
+@njit(cache=True)
+def _occurrences(xy, targets, t_letter, seq, centre):
+    """The occurrence of a letter of ``seq`` each target joins (see :func:`letter_order`)."""
     n = targets.shape[0]
     L = seq.shape[0]
     occ = np.empty(n, np.int64)
@@ -164,6 +170,14 @@ def letter_order(D, xy, targets, t_letter, seq, centre, mode):
                 if d < best:
                     best, bi = d, j
         occ[k] = bi
+    return occ
+
+
+@njit(cache=True)
+def _order_occurrences(D, xy, targets, occ, seq, centre, mode):
+    """Targets ordered occurrence by occurrence in ``mode`` (see :func:`letter_order`)."""
+    n = targets.shape[0]
+    L = seq.shape[0]
     out = np.empty(n, np.int64)
     pos = 0
     cur = 0
@@ -218,6 +232,20 @@ def letter_order(D, xy, targets, t_letter, seq, centre, mode):
                 b -= 1
         if pos > start:
             cur = out[pos - 1]
+    return out
+
+
+@njit(cache=True)
+def word_orders(D, xy, targets, t_letter, words, wlen, centre):
+    """:func:`letter_order` of ``targets`` for every route word (padded rows of ``words``, lengths ``wlen``) in
+    each of its four modes -> (4 · len(words), len(targets)) orders, word-major (row 4w + mode)."""
+    k = words.shape[0]
+    out = np.empty((4 * k, targets.shape[0]), np.int64)
+    for w in range(k):
+        seq = words[w, : wlen[w]].copy()
+        occ = _occurrences(xy, targets, t_letter, seq, centre)      # the same in every mode
+        for mode in range(4):
+            out[4 * w + mode] = _order_occurrences(D, xy, targets, occ, seq, centre, mode)
     return out
 
 

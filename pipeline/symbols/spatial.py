@@ -14,6 +14,7 @@ innermost ring, first sector counter-clockwise from east; ``"2c"`` the third rin
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,7 +45,7 @@ class SpatialGrid:
     def n_letters(self) -> int:
         return int(self.k_theta) * int(self.k_r)
 
-    @property
+    @functools.cached_property
     def ring_edges(self) -> np.ndarray:
         """Inner radius of every ring (``k_r`` values, the first is 0)."""
         frac = np.arange(self.k_r) / self.k_r
