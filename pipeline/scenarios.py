@@ -1,6 +1,8 @@
 """Mission scenarios: the multi-UAV mission instance, random generators and a TSPLIB reader."""
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -130,11 +132,11 @@ class MissionInstance:
         p = np.asarray(xyz, dtype=np.float64).reshape(-1)
         if p.size == 2:
             p = np.r_[p, self.altitude]
-        if p.size != 3 or not np.all(np.isfinite(p)):
+        if p.size != 3 or not all(math.isfinite(v) for v in p.tolist()):
             raise ValueError(f"new target: expected finite (x, y) or (x, y, z), got {xyz!r}")
         out = object.__new__(MissionInstance)
         out.__dict__.update(self.__dict__)
-        t = np.vstack([self.targets, p[None, :]])
+        t = np.concatenate((self.targets, p[None, :]))
         t.setflags(write=False)
         object.__setattr__(out, "targets", t)
         return out

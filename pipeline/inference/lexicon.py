@@ -87,16 +87,53 @@ def _lev(a, la, b, lb, row):
 
 
 @njit(cache=True)
+def _lev_bits(peq, la, b, lb):
+    """Levenshtein distance of a pattern (its per-letter position masks ``peq``, length ``la`` <= 64) and ``b``:
+    Myers' bit-parallel algorithm in Hyyrö's form for whole strings, one column of the DP table per 64-bit step
+    (equal to :func:`_lev`; a test checks them against each other)."""
+    if la == 0:
+        return lb
+    one = np.uint64(1)
+    full = ~np.uint64(0) if la == 64 else (one << np.uint64(la)) - one
+    top = one << np.uint64(la - 1)
+    pv = full
+    mv = np.uint64(0)
+    score = la
+    for j in range(lb):
+        eq = peq[b[j]]
+        xv = eq | mv
+        xh = ((((eq & pv) + pv) & full) ^ pv) | eq
+        ph = (mv | ~(xh | pv)) & full
+        mh = pv & xh
+        if ph & top:
+            score += 1
+        elif mh & top:
+            score -= 1
+        ph = ((ph << one) | one) & full
+        mh = (mh << one) & full
+        pv = (mh | ~(xv | ph)) & full
+        mv = ph & xv
+    return score
+
+
+@njit(cache=True)
 def edit_distance_matrix(a, la, sa, b, lb, sb):
     """Normalised edit distance of route words: Levenshtein over the letter sequences with the rotation
     sense as one more token, divided by the longer length (+1 for the sense) -> values in [0, 1].
-    ``a`` (n, La) padded letter ids with lengths ``la`` and sense codes ``sa``; ``b`` likewise (k, Lb)."""
+    ``a`` (n, La) padded letter ids (< 64) with lengths ``la`` and sense codes ``sa``; ``b`` likewise (k, Lb)."""
     n, k = a.shape[0], b.shape[0]
     out = np.empty((n, k))
     row = np.empty(max(a.shape[1], b.shape[1]) + 2, np.int64)
+    peq = np.zeros(64, np.uint64)
     for i in range(n):
+        bits = la[i] <= 64
+        if bits:
+            peq[:] = 0
+            for t in range(la[i]):
+                peq[a[i, t]] |= np.uint64(1) << np.uint64(t)
         for j in range(k):
-            d = _lev(a[i], la[i], b[j], lb[j], row) + (0 if sa[i] == sb[j] else 1)
+            lev = _lev_bits(peq, la[i], b[j], lb[j]) if bits else _lev(a[i], la[i], b[j], lb[j], row)
+            d = lev + (0 if sa[i] == sb[j] else 1)
             out[i, j] = d / (max(la[i], lb[j]) + 1.0)
     return out
 

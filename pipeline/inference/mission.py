@@ -29,6 +29,7 @@ Scoring of an allocation a with flying UAV groups g (Eqs. likelihood_model … k
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -497,21 +498,28 @@ def _sweeps(scene: Scene, n: int, q: int, k: int) -> np.ndarray:
 # --------------------------------------------------------------------------------------------- scoring
 
 class MissionScorer:
-    """Costs and mismatches of UAV groups against the context's mission words, for one instance."""
+    """Costs and mismatches of UAV groups against the context's mission words, for one instance. ``contexts``: a
+    dict kept across scorers of one planner (a context's words and typical costs depend on N and the cruise speed
+    besides the world model and the config)."""
 
-    def __init__(self, lex: Lexicon, scene: Scene, config: MissionLevelConfig):
+    def __init__(self, lex: Lexicon, scene: Scene, config: MissionLevelConfig, contexts: dict | None = None):
         self.lex, self.scene, self.cfg = lex, scene, config
         inst = scene.instance
         self.service_m = config.service_s * inst.cruise_speed
-        self._ctx: dict[int, tuple[Support, np.ndarray, np.ndarray]] = {}
+        self._ctx: dict[tuple, tuple[Support, np.ndarray, np.ndarray]] = {} if contexts is None else contexts
         self._q = lex.support("nbucket", "q_used", lex.wm.symbol_id("nbucket", scene.n))
-        self.C = scene.D + config.w_safe * scene.O    # tours of the estimates avoid obstacle-crossing legs
+
+    @functools.cached_property
+    def C(self) -> np.ndarray:
+        """Leg cost of the tour estimates: D + ω_s O (they avoid obstacle-crossing legs)."""
+        return self.scene.D + self.cfg.w_safe * self.scene.O
 
     def context(self, q: int) -> int:
         return self.lex.wm.symbol_id("context", context_key(self.scene.n, q))
 
     def _context_arrays(self, ctx: int):
-        hit = self._ctx.get(ctx)
+        key = (ctx, self.scene.n, self.service_m)
+        hit = self._ctx.get(key)
         if hit is None:
             sup = self.lex.support("context", "mission", ctx)
             L = self.lex.stat("mission", "length")[sup.ids]
@@ -519,7 +527,7 @@ class MissionScorer:
             W = L + self.service_m * share * self.scene.n
             c_hat = self.cfg.w_dist * L + self.cfg.w_bal * W * W / self.cfg.l_ref
             hit = (sup, self.lex.mission_mask[sup.ids], c_hat)
-            self._ctx[ctx] = hit
+            self._ctx[key] = hit
         return hit
 
     def group_cost(self, L: np.ndarray, O: np.ndarray, n: np.ndarray) -> np.ndarray:
@@ -552,11 +560,12 @@ class MissionScorer:
 
 
 def score_allocations(lex: Lexicon, scene: Scene, allocs: Allocations, config: MissionLevelConfig,
-                      rule: str) -> MissionResult:
-    """Δ, surprise, score and cost of every candidate allocation; the selected one (DESIGN §5.3)."""
+                      rule: str, contexts: dict | None = None) -> MissionResult:
+    """Δ, surprise, score and cost of every candidate allocation; the selected one (DESIGN §5.3). ``contexts``:
+    the planner's cache of context arrays (:class:`MissionScorer`)."""
     if not len(allocs):
         raise ValueError("mission level: no candidate allocation")
-    sc = MissionScorer(lex, scene, config)
+    sc = MissionScorer(lex, scene, config, contexts)
     A = allocs.assign
     qs = allocs.q
     qmax = int(qs.max())

@@ -59,6 +59,8 @@ class Planner:
         self.field = field_config or ExpertConfig()
         self.lex = Lexicon(world_model)
         self.centres = letter_centres(self.lex.grid)
+        self._route_supports: dict = {}      # scorer caches kept across decisions (RouteScorer, MissionScorer)
+        self._contexts: dict = {}
         fc = self.config.filter
         self.model = LagModel(fc.tau_v, fc.q_acc)
         P0 = np.diag([fc.init_pos_sigma ** 2] * 3 + [fc.init_vel_sigma ** 2] * 3)
@@ -75,7 +77,7 @@ class Planner:
         scene = Scene.build(instance, self.lex.grid)
         qs = q_candidates(self.lex, instance.n_targets, cfg.mission, instance.n_uavs)
         allocs = mission_candidates(self.lex, scene, cfg.mission, qs, self.centres)
-        m = score_allocations(self.lex, scene, allocs, cfg.mission, cfg.rule)
+        m = score_allocations(self.lex, scene, allocs, cfg.mission, cfg.rule, self._contexts)
         groups = list(m.allocation.groups)
         # fleet slots: flying UAVs by the polar angle of their targets' centroid (as the expert orders them)
         ang = [float(np.arctan2(*scene.xy[g].mean(0)[::-1])) for g in groups]
@@ -94,7 +96,7 @@ class Planner:
         return d
 
     def _routes(self, scene, groups, masks, mids):
-        scorer = RouteScorer(self.lex, scene, self.config.route)
+        scorer = RouteScorer(self.lex, scene, self.config.route, self._route_supports)
         provisional = [g for g in groups]
         out, rids, rwords, tables, ds, ss = [], [], [], [], [], []
         for q, g in enumerate(groups):
@@ -145,7 +147,7 @@ class Planner:
         visited = [0] * n_fleet if visited is None else list(visited)
         routes = [np.asarray(r, dtype=np.int64) for r in decision.routes]
         padded = pad(routes) if n_fleet else (np.zeros((0, 1), np.int64), np.zeros(0, np.int64))
-        ms = MissionScorer(self.lex, scene, self.config.mission)
+        ms = MissionScorer(self.lex, scene, self.config.mission, self._contexts)
         u, swarm_size, mrec = self._insert_mission(decision, scene, ms, padded, visited)
         masks = decision.masks.copy()
         masks[u] |= self._letter_bit(scene)
@@ -215,7 +217,7 @@ class Planner:
         """Route level of a new target: every insertion index of UAV u's remaining route; returns (the chosen
         order, its route word, the level's record)."""
         cfg = self.config
-        rsc = RouteScorer(self.lex, scene, cfg.route)
+        rsc = RouteScorer(self.lex, scene, cfg.route, self._route_supports)
         sup, c_hat = rsc.support(mission_id, mask)
         lo = min(n_visited, len(routes[u]))
         idx = np.arange(lo, len(routes[u]) + 1)

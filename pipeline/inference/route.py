@@ -47,11 +47,16 @@ class RouteResult:
 
 
 class RouteScorer:
-    def __init__(self, lex: Lexicon, scene: Scene, config: RouteLevelConfig):
+    """Costs, route words and beliefs of candidate orders on one scene. ``supports``: a dict kept across scorers
+    of one planner (the route words under a mission word and their typical costs depend on the world model and
+    the config only)."""
+
+    def __init__(self, lex: Lexicon, scene: Scene, config: RouteLevelConfig,
+                 supports: dict[int, tuple[Support, np.ndarray]] | None = None):
         self.lex, self.scene, self.cfg = lex, scene, config
         self.eps = lex.wm.config.rotation_eps
         self.C = scene.leg_cost(config.w_obs)
-        self._sup: dict[int, tuple[Support, np.ndarray]] = {}
+        self._sup = {} if supports is None else supports
 
     def symbols(self, orders) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Route words of orders (a list, or padded rows of equal length): padded letter sequences, lengths,
@@ -74,13 +79,14 @@ class RouteScorer:
         return self.lex.route_word(seq[:n], sense)
 
     def support(self, mission_id: int, mask: int) -> tuple[Support, np.ndarray]:
-        hit = self._sup.get(mission_id)
+        key = mission_id or -int(mask) - 1        # an unseen word backs off by its own letters
+        hit = self._sup.get(key)
         if hit is None:
             sup = self.lex.support("mission", "route", mission_id) if mission_id else self._backoff(mask)
             c_hat = (self.cfg.w_len * self.lex.stat("route", "length")[sup.ids]
                      + self.cfg.w_turn * self.lex.stat("route", "turn")[sup.ids])
             hit = (sup, c_hat)
-            self._sup[mission_id] = hit
+            self._sup[key] = hit
         return hit
 
     def _backoff(self, mask: int) -> Support:

@@ -101,6 +101,24 @@ def test_jaccard_and_edit_distance_match_python():
             assert E[i, j] == pytest.approx(want)
 
 
+def test_bit_parallel_edit_distance_equals_the_dp_at_every_length():
+    """Myers' bit-parallel Levenshtein (patterns up to 64 letters) and the DP fallback (longer ones) against the
+    Python DP: word lengths 0..70 over alphabets of 2..64 letters, and kitten → sitting = 3."""
+    rng = np.random.default_rng(11)
+    seqs = [[10, 8, 19, 19, 4, 13], [18, 8, 19, 19, 8, 13, 6], []]
+    for n in (1, 2, 63, 64, 65, 70):
+        seqs.append(rng.integers(0, 64, n).tolist())
+    for _ in range(120):
+        seqs.append(rng.integers(0, int(rng.integers(2, 65)), int(rng.integers(0, 71))).tolist())
+    a, la = pad(seqs)
+    sense = np.zeros(len(seqs), np.int64)
+    E = edit_distance_matrix(a, la, sense, a, la, sense)
+    assert E[0, 1] * (max(6, 7) + 1) == pytest.approx(3)
+    for i, x in enumerate(seqs):
+        for j, y in enumerate(seqs):
+            assert E[i, j] * (max(len(x), len(y)) + 1) == pytest.approx(_lev(x, y)), (len(x), len(y))
+
+
 def test_parent_support_is_the_renormalised_world_model_row(small_wm):
     lex = Lexicon(small_wm)
     C = small_wm.counts("mission", "route")
