@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -165,11 +166,20 @@ def _plan_run(args: argparse.Namespace) -> int:
     except PipelineError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    # the first decision of a process loads the compiled kernels (about a second): a warm-up decision takes
+    # that one-off cost, so that the times printed are what a running planner takes
+    t0 = time.perf_counter()
+    warm = planner.plan(inst)
+    if new:
+        planner.on_new_target(warm, warm.instance, new[0])
+    startup = time.perf_counter() - t0
     d = planner.plan(inst)
+    times = [f"plan {d.latency_s * 1e3:.1f} ms"]
     for xyz in new:
         d = planner.on_new_target(d, d.instance, xyz)
+        times.append(f"new target {d.latency_s * 1e3:.2f} ms")
     print(f"{d.instance.name or args.mission}: {d.instance.n_targets} targets, {d.n_used} of {len(d.routes)} UAVs fly"
-          f" (decided in {d.latency_s * 1e3:.1f} ms)")
+          f" (decided in {', '.join(times)}; one-off start-up {startup * 1e3:.0f} ms)")
     for q, r in enumerate(d.routes):
         if r:
             print(f"  UAV {q}: {' '.join(map(str, r))}   [{d.mission_words[q]} | {d.route_words[q]}]")

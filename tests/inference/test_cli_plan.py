@@ -3,6 +3,7 @@ files; the closed-loop log it can write is a valid `sim_log` table."""
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -46,6 +47,10 @@ def test_plan_command_writes_the_decision_and_a_sim_log(world_dir, tmp_path, cap
     assert rc == 0
     text = capsys.readouterr().out
     assert "Δ: mission" in text and "route candidates" in text
+    # the times printed are a running planner's; the kernels' one-off loading is reported apart
+    m = re.search(r"decided in plan ([0-9.]+) ms, new target ([0-9.]+) ms; one-off start-up ([0-9]+) ms", text)
+    assert m, text
+    assert float(m[1]) < float(m[3]) or float(m[3]) < 50
     d = json.loads(out.read_text())
     assert sorted(t for r in d["routes"] for t in r) == list(range(1, 12))      # 10 targets + the new one
     assert set(d["delta"]) == {"mission", "route", "motion", "total"}
