@@ -4,11 +4,14 @@ draw."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import polars as pl
 
+from pipeline.errors import SchemaError
 from pipeline.evaluation.metrics import mean_ci
 from pipeline.scenarios import n_bucket
 
@@ -16,6 +19,7 @@ __all__ = [
     "with_ratios",
     "by_n",
     "headline",
+    "Headline",
     "planner_row",
     "latency_summary",
     "LATENCY_PLOT",
@@ -88,13 +92,52 @@ def _mean(v) -> float | None:
     return _f(mean_ci(v)[0])
 
 
-def headline(plans: pl.DataFrame, flights: pl.DataFrame) -> dict:
+HEADLINE_BASELINES = ("ga_rf", "qlearning", "insertion", "pyvrp", "ortools")
+
+
+@dataclass(frozen=True)
+class Headline:
+    """The proposed planner's headline numbers (reports/eval/headline.json, ``dvc metrics show``): its plan cost
+    against each baseline's and the expert's (mean ratio), its division and order similarity to the expert, and its
+    closed-loop flights. None: not measured in this run (absent from the JSON)."""
+
+    missions: int = 0
+    cost_vs_ga_rf: float | None = None
+    cost_vs_qlearning: float | None = None
+    cost_vs_insertion: float | None = None
+    cost_vs_pyvrp: float | None = None
+    cost_vs_ortools: float | None = None
+    division_ari: float | None = None
+    order_tau: float | None = None
+    order_tau_undirected: float | None = None
+    violation_free_share: float | None = None      # share of closed-loop flights without a separation violation
+    min_separation_m: float | None = None
+    min_obstacle_clearance_m: float | None = None
+    rmse_ekf_m: float | None = None
+    rmse_pf_m: float | None = None
+    rmse_raw_m: float | None = None
+
+    def to_json(self) -> dict:
+        """The measured numbers, by name (sorted)."""
+        return {k: v for k, v in sorted(dataclasses.asdict(self).items()) if v is not None}
+
+    @classmethod
+    def from_json(cls, d: dict, where: str = "reports/eval/headline.json") -> Headline:
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise SchemaError(f"{where}: unknown headline key {unknown[0]!r} (expected some of {sorted(names)}); "
+                              "re-run `dvc repro evaluate_sim`")
+        return cls(**d)
+
+
+def headline(plans: pl.DataFrame, flights: pl.DataFrame) -> Headline:
     """About a dozen numbers a person can scan (``dvc metrics show``): the proposed planner against each
     baseline and the expert, and its flights."""
     pl0 = with_ratios(plans.filter(pl.col("phase") == "plan"))
     prop = pl0.filter(pl.col("planner") == "proposed")
     out = {"missions": int(prop.height)}
-    for b in ("ga_rf", "qlearning", "insertion", "pyvrp", "ortools"):
+    for b in HEADLINE_BASELINES:
         other = pl0.filter(pl.col("planner") == b).select("mission_id", pl.col("objective").alias("_o"))
         j = prop.join(other, on="mission_id")
         if j.height:
@@ -112,7 +155,7 @@ def headline(plans: pl.DataFrame, flights: pl.DataFrame) -> dict:
             if ff.height:
                 out[f"rmse_{filt}_m"] = _mean(ff["rmse_est"].to_numpy())
         out["rmse_raw_m"] = _mean(f["rmse_raw"].to_numpy())
-    return out
+    return Headline(**out)
 
 
 def _median_ms(t: pl.DataFrame) -> float | None:

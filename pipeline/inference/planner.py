@@ -23,8 +23,13 @@ from pipeline.expert.config import ExpertConfig
 from pipeline.inference.belief import select, total_abnormality
 from pipeline.inference.config import PlannerConfig
 from pipeline.inference.lexicon import Lexicon
-from pipeline.inference.mission import (MissionScorer, fleet_insertions, mission_candidates, q_candidates,
-                                        score_allocations)
+from pipeline.inference.mission import (
+    MissionScorer,
+    fleet_insertions,
+    mission_candidates,
+    q_candidates,
+    score_allocations,
+)
 from pipeline.inference.motion import MotionLevel
 from pipeline.inference.route import RouteScorer, choose_route
 from pipeline.inference.scene import Scene, letter_centres

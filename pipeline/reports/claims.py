@@ -11,6 +11,7 @@ import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from pipeline.evaluation.summary import Headline
 from pipeline.reports.report import Claim, fmt
 
 __all__ = ["ClaimInputs", "CLAIMS", "claims", "ci_text", "lower"]
@@ -22,12 +23,16 @@ class ClaimInputs:
 
     compare: dict = field(default_factory=dict)      # {"planners": {name: {metric: ci}}, "new_target": {...}}
     summary: dict = field(default_factory=dict)      # by-N tables
-    headline: dict = field(default_factory=dict)     # the proposed planner against each baseline
+    headline: Headline = field(default_factory=Headline)   # the proposed planner against each baseline
     ablations: dict = field(default_factory=dict)    # variants, equal_fleet, targets
     belief: dict = field(default_factory=dict)       # belief.json (headline, order, experiments)
     real: dict = field(default_factory=dict)         # real.json (headline, experiments)
     latency: dict = field(default_factory=dict)      # reports/timings/latency.json (absent: not measured here)
     filters: tuple = ("ekf", "pf")
+
+    def __post_init__(self):
+        if isinstance(self.headline, dict):           # as read from reports/eval/headline.json
+            object.__setattr__(self, "headline", Headline.from_json(self.headline))
 
     def stat(self, planner: str, metric: str) -> dict | None:
         r = self.compare.get("planners", {}).get(planner, {}).get(metric)
@@ -233,11 +238,11 @@ def cost_within(i: ClaimInputs) -> Claim:
 
 def collision_free(i: ClaimInputs) -> Claim:
     h = i.headline
-    vf = h.get("violation_free_share")
+    vf = h.violation_free_share
     return Claim("No separation violation in any closed-loop flight of the proposed planner",
                  "motion-level active inference keeps the UAVs apart and clear of obstacles",
-                 f"violation-free flights {fmt(vf)}, minimum separation {fmt(h.get('min_separation_m'), 1)} m, "
-                 f"minimum obstacle clearance {fmt(h.get('min_obstacle_clearance_m'), 1)} m",
+                 f"violation-free flights {fmt(vf)}, minimum separation {fmt(h.min_separation_m, 1)} m, "
+                 f"minimum obstacle clearance {fmt(h.min_obstacle_clearance_m, 1)} m",
                  None if vf is None else vf >= 1.0)
 
 

@@ -14,6 +14,7 @@ from pipeline.control.context import MotionContext
 from pipeline.control.decision import Decision
 from pipeline.control.simulator import DELTA_TOL, ref_point
 from pipeline.evaluation.simulated import mission_seed, new_target_for
+from pipeline.evaluation.summary import Headline
 from pipeline.reports.ablation_report import level_sentence
 from pipeline.reports.common import PLANNER_LABELS
 from pipeline.reports.figures import WORLDMODEL_FIGURES
@@ -43,7 +44,7 @@ class SimReportInputs:
     missions: dict[int, MissionInstance]
     flights: pl.DataFrame                    # sim_flights
     logs: pl.DataFrame                       # sim_log
-    headline: dict                           # reports/eval/headline.json
+    headline: Headline                       # reports/eval/headline.json
     summary: dict                            # reports/eval/summary.json
     compare: dict                            # reports/eval/compare.json
     demo_plans: pl.DataFrame
@@ -226,8 +227,8 @@ def fig11_rmse(inp: SimReportInputs, lm: LoggedMission) -> Figure:
     return Figure(
         "figures/fig11_rmse.png",
         "Fig. 11 — position RMSE over time",
-        f"Measured over all closed-loop missions: EKF {head.get('rmse_ekf_m')} m, PF "
-        f"{head.get('rmse_pf_m')} m, raw sensor {head.get('rmse_raw_m')} m. Paper: the PF is the "
+        f"Measured over all closed-loop missions: EKF {head.rmse_ekf_m} m, PF "
+        f"{head.rmse_pf_m} m, raw sensor {head.rmse_raw_m} m. Paper: the PF is the "
         "more accurate filter.",
     )
 
@@ -289,7 +290,7 @@ def sim_section(inp: SimReportInputs) -> tuple[list[Table], list[Figure]]:
                    "loop over the flown subset (makespan, minimum separation, share of flights without a "
                    "separation violation, minimum obstacle clearance, position RMSE of the estimate)."),
         Table("The proposed planner against each baseline", ["metric", "value"],
-              [[k, fmt(v)] for k, v in inp.headline.items()],
+              [[k, fmt(v)] for k, v in inp.headline.to_json().items()],
               note="reports/eval/headline.json. The planners fly different swarm sizes (the `uavs` column above: "
                    "each chooses its own; insertion, PyVRP and OR-Tools get the demonstrations' most frequent size per "
                    "N bucket), so part of a completion-time gap is fleet size: the claims compare with Q-learning also "

@@ -51,7 +51,7 @@ def main() -> None:
     write_table(out.logs, io.out("sim_logs.parquet"), "sim_log")
     for name, path, filt in metric_files(cfg.planners, cfg.filters):
         write_json(planner_row(out.plans, out.flights, name, filt), io.out(path))
-    write_json(headline(out.plans, out.flights), io.out("eval/headline.json"))
+    write_json(headline(out.plans, out.flights).to_json(), io.out("eval/headline.json"))
     write_json({"planners": compare(out.plans, out.flights),
                 "new_target": new_target_delta(out.plans, out.flights)}, io.out("eval/compare.json"))
     tables = plot_tables(out.plans, out.flights, out.timings, cfg.filters[0])

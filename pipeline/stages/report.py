@@ -18,6 +18,7 @@ from pathlib import Path
 
 import polars as pl
 
+from pipeline.evaluation.summary import Headline
 from pipeline.inference import Planner
 from pipeline.io import read_table, scan_table
 from pipeline.reports.ablation_report import ablation_section
@@ -39,12 +40,12 @@ def main() -> None:
     timed = {k: json.loads((TIMINGS / f).read_text()) if (TIMINGS / f).exists() else {}   # measured here, untracked;
              for k, f in (("latency", "latency.json"), ("ablations", "ablations.json"))}    # absent = not measured
     demo = {n: read_table(io.dep(f"demos/{n}"), n) for n in ("plans", "costs")}   # small; trajectories: scanned
-    ev = p.evaluate_sim
+    ev, head = p.evaluate_sim, Headline.from_json(js["headline"], str(io.dep("eval/headline.json")))
     inp = SimReportInputs(
         params=p, missions={m.mission_id: m for m in missions_from_tables(tabs["missions"], tabs["targets"],
                                                                           tabs["obstacles"])},
         flights=read_table(io.dep("sim_flights.parquet"), "sim_flights"),
-        logs=read_table(io.dep("sim_logs.parquet"), "sim_log"), headline=js["headline"], summary=js["summary"],
+        logs=read_table(io.dep("sim_logs.parquet"), "sim_log"), headline=head, summary=js["summary"],
         compare=js["compare"], demo_plans=demo["plans"], demo_costs=demo["costs"],
         trajectories=lambda mid: scan_table(io.dep("demos/trajectories"), "trajectories")
         .filter(pl.col("mission_id") == mid).collect(),
@@ -56,7 +57,7 @@ def main() -> None:
     real_tables, real_figs = real_section(js["belief"], js["real"])
     tables = tables[:1] + ab_tables + tables[1:] + real_tables
     figs += ab_figs + real_figs
-    checks = claims(ClaimInputs(compare=js["compare"], summary=js["summary"], headline=js["headline"],
+    checks = claims(ClaimInputs(compare=js["compare"], summary=js["summary"], headline=head,
                                 ablations=js["ablations"], belief=js["belief"], real=js["real"],
                                 latency=timed["latency"], filters=tuple(ev.filters)))
     info = run_info(Path.cwd(), [d for d in io.deps if not d.startswith("pipeline/")])

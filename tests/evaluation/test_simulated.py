@@ -11,10 +11,12 @@ import pytest
 
 from pipeline.baselines.solvers import KnownPlan
 from pipeline.control.simulator import SimConfig
+from pipeline.errors import SchemaError
 from pipeline.evaluation.simulated import EvaluationConfig, PlannerSet, evaluate, logged_missions, pick_closed_loop
 from pipeline.evaluation.summary import (
     PLOT_METRICS,
     ROW_KEYS,
+    Headline,
     by_n,
     headline,
     latency_summary,
@@ -91,8 +93,12 @@ def test_results_do_not_depend_on_the_dask_backend(evaluated):
 def test_summaries(evaluated):
     out, _, cfg, _ = evaluated
     head = headline(out.plans, out.flights)
-    assert head["missions"] == 6 and 0.5 < head["cost_vs_ga_rf"] < 2.0 and len(head) <= 16
-    assert all(v is None or np.isfinite(v) for v in head.values())
+    assert head.missions == 6 and 0.5 < head.cost_vs_ga_rf < 2.0
+    js = head.to_json()
+    assert all(np.isfinite(v) for v in js.values()) and list(js) == sorted(js)
+    assert Headline.from_json(js) == head                 # what the report reads back is what was written
+    with pytest.raises(SchemaError, match="headline.json: unknown headline key 'cost_vs_expert'"):
+        Headline.from_json({**js, "cost_vs_expert": 1.0})
     lat = latency_summary(out.timings)
     assert set(lat) == {f"{p}_{ph}_ms" for p in cfg.planners for ph in ("plan", "new_target")}
     r = with_ratios(out.plans.filter(pl.col("phase") == "plan"))
