@@ -1,14 +1,30 @@
 """Geometry of a mission, defined once: the length of legs inside inflated obstacles, the obstacle-aware leg cost
-``C = D + w · O`` every planner orders targets by, and tour lengths (depot 0 at both ends)."""
+``C = D + w · O`` every planner orders targets by, tour lengths (depot 0 at both ends), and the clearance of points
+to obstacle boundaries."""
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["segment_inside_length", "obstacle_matrix", "leg_costs", "tour_lengths"]
+__all__ = ["segment_inside_length", "obstacle_matrix", "leg_costs", "tour_lengths", "path_length", "clearance"]
+
+
+def clearance(x, y, cx, cy, r) -> np.ndarray:
+    """Distance of points (x, y) to the boundaries of circles centred (cx, cy) with radius r [m], negative inside;
+    numpy broadcasting decides the shape (points along one axis, obstacles along another)."""
+    return np.hypot(x - cx, y - cy) - r
+
+
+def path_length(points: np.ndarray) -> float:
+    """Horizontal length of the polyline through ``points`` (n, >= 2) [m] (0 for fewer than two points): a route
+    measured through its nodes, or a flown trajectory."""
+    if len(points) < 2:
+        return 0.0
+    return float(np.hypot(*np.diff(points[:, :2], axis=0).T).sum())
 
 
 def tour_lengths(M: np.ndarray, routes: list[list[int]]) -> np.ndarray:
-    """Length under matrix M of every route (a list of target ids, depot 0 implicit at both ends)."""
+    """Length under matrix M of every route (a list of target ids, depot 0 implicit at both ends): the planners'
+    cost (M = D or C); the evaluation measures a route through its nodes (:func:`path_length`)."""
     out = np.zeros(len(routes))
     for q, r in enumerate(routes):
         if r:

@@ -13,7 +13,6 @@ baseline (DESIGN §5.3–§5.5).
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
@@ -52,11 +51,6 @@ class Delta(Mapping):
 
     def __len__(self) -> int:
         return len(_DELTA_KEYS)
-
-    @property
-    def scored(self) -> bool:
-        """True for an inference planner (its mission Δ is a number)."""
-        return not math.isnan(self.mission)
 
 
 _DELTA_KEYS = (*DELTA_LEVELS, "total")

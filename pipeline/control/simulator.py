@@ -38,6 +38,7 @@ from pipeline.control.context import MotionContext
 from pipeline.control.decision import Decision, OnlinePlanner
 from pipeline.control.field import R_DEPOT, R_DMIN, R_DSAT, R_KATT, R_VMAX, field_at
 from pipeline.control.filters import FilterConfig, LagModel, make_filter, measurement_noise
+from pipeline.geometry import clearance
 from pipeline.scenarios import MissionInstance
 from pipeline.schemas import polars_schema
 
@@ -398,13 +399,13 @@ class Simulator:
         static, dynamic, depot = self.static, self.dynamic, self.depot
         pa = self.s.pos[air]
         if static.shape[0]:
-            c = np.hypot(pa[:, None, 0] - static[None, :, 0], pa[:, None, 1] - static[None, :, 1]) - static[None, :, 2]
+            c = clearance(pa[:, None, 0], pa[:, None, 1], static[None, :, 0], static[None, :, 1], static[None, :, 2])
             st.min_clear = min(st.min_clear, float(c.min()))
             st.inside += dt * int((c < 0).any(axis=1).sum())
         if dynamic.shape[0]:
             cx = dynamic[:, 0] + dynamic[:, 3] * (t + dt)
             cy = dynamic[:, 1] + dynamic[:, 4] * (t + dt)
-            c = np.hypot(pa[:, None, 0] - cx[None, :], pa[:, None, 1] - cy[None, :]) - dynamic[None, :, 2]
+            c = clearance(pa[:, None, 0], pa[:, None, 1], cx[None, :], cy[None, :], dynamic[None, :, 2])
             st.min_clear = min(st.min_clear, float(c.min()))
             st.inside += dt * int((c < 0).any(axis=1).sum())
         po = pa[np.hypot(pa[:, 0] - depot[0], pa[:, 1] - depot[1]) >= par[R_DEPOT]]

@@ -21,6 +21,8 @@ from scipy import stats
 from scipy.optimize import linear_sum_assignment
 from sklearn.metrics import adjusted_rand_score
 
+from pipeline.geometry import path_length
+
 __all__ = [
     "route_lengths",
     "total_distance",
@@ -42,11 +44,7 @@ def _used(routes) -> list[list[int]]:
 def route_lengths(instance, routes) -> np.ndarray:
     """Horizontal length of each non-empty route, depot → targets → depot [m]."""
     nodes = instance.nodes[:, :2]
-    out = []
-    for r in _used(routes):
-        p = nodes[[0, *r, 0]]
-        out.append(float(np.hypot(*np.diff(p, axis=0).T).sum()))
-    return np.asarray(out)
+    return np.asarray([path_length(nodes[[0, *r, 0]]) for r in _used(routes)])
 
 
 def total_distance(instance, routes) -> float:

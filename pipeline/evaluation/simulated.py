@@ -30,6 +30,7 @@ from pipeline.evaluation.metrics import (
     smoothness,
     total_distance,
 )
+from pipeline.geometry import path_length
 from pipeline.parallel import map_chunks
 from pipeline.scenarios import MissionInstance, n_bucket
 from pipeline.schemas import polars_schema, schema
@@ -208,7 +209,7 @@ def _flight_row(m, name, filt, res, event) -> dict:
     flown = 0.0
     for q in lg["uav_id"].unique().to_list():
         u = lg.filter(pl.col("uav_id") == q).sort("t").select("x", "y").to_numpy()
-        flown += float(np.hypot(*np.diff(u, axis=0).T).sum()) if len(u) > 1 else 0.0
+        flown += path_length(u)
     return {
         "mission_id": m.mission_id,
         "n_targets": m.n_targets,

@@ -11,7 +11,8 @@ from matplotlib.patches import Circle
 
 from pipeline.io import atomic_path
 
-__all__ = ["new_figure", "save_figure", "draw_scene", "draw_flight", "UAV_COLOURS", "PLANNER_COLOURS", "PLANNER_LABELS"]
+__all__ = ["new_figure", "save_figure", "draw_scene", "draw_route", "draw_flight", "UAV_COLOURS", "PLANNER_COLOURS",
+           "PLANNER_LABELS"]
 
 UAV_COLOURS = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive"]
 PLANNER_COLOURS = {
@@ -69,16 +70,24 @@ def draw_scene(ax, inst, n_original: int | None = None, t: float = 0.0) -> None:
     ax.tick_params(labelsize=6)
 
 
+def draw_route(ax, depot, targets, route, uav: int, words: str = "", label: bool = True, **style) -> None:
+    """One UAV's route depot → targets → depot (target ids 1..N index ``targets``) in the UAV's colour, labelled
+    "UAV {uav}" (the tables' ids, from 0) and ``words`` after a colon; ``style``: matplotlib line keywords."""
+    import numpy as np
+
+    pts = np.vstack([depot[:2], targets[np.asarray(route) - 1, :2], depot[:2]])
+    text = (f"UAV {uav}: {words}" if words else f"UAV {uav}") if label else None
+    ax.plot(pts[:, 0], pts[:, 1], color=UAV_COLOURS[uav % len(UAV_COLOURS)], label=text, **style)
+
+
 def draw_flight(ax, inst, plans, traj) -> None:
     """Each UAV's planned route (dashed, depot -> targets -> depot) and its flown trajectory (solid), one colour
     per UAV; ``plans``/``traj`` are one mission's rows of the `plans` / `trajectories` tables."""
-    import numpy as np
     import polars as pl
 
     for q in sorted(set(plans["uav_id"].to_list())):
         col = UAV_COLOURS[q % len(UAV_COLOURS)]
         seq = plans.filter(pl.col("uav_id") == q).sort("seq")["target_id"].to_numpy()
-        pts = np.vstack([inst.depot[:2], inst.targets[seq - 1, :2], inst.depot[:2]])
-        ax.plot(pts[:, 0], pts[:, 1], ls="--", lw=0.6, color=col, alpha=0.6)
+        draw_route(ax, inst.depot, inst.targets, seq, q, label=False, ls="--", lw=0.6, alpha=0.6)
         tq = traj.filter(pl.col("uav_id") == q).sort("t")
         ax.plot(tq["x"], tq["y"], lw=1.4, color=col, label=f"UAV {q}: {len(seq)} targets")

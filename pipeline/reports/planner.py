@@ -10,7 +10,7 @@ import numpy as np
 import polars as pl
 from matplotlib.collections import LineCollection
 
-from pipeline.reports.common import UAV_COLOURS, draw_scene, new_figure, save_figure
+from pipeline.reports.common import UAV_COLOURS, draw_route, draw_scene, new_figure, save_figure
 
 __all__ = ["decision_figure", "Flown"]
 
@@ -41,9 +41,7 @@ def decision_figure(decision, path: str | Path, n_original: int | None = None, s
     for q, r in enumerate(decision.routes):
         if not r:
             continue
-        pts = np.vstack([inst.depot[:2], inst.targets[np.asarray(r) - 1, :2], inst.depot[:2]])
-        ax.plot(pts[:, 0], pts[:, 1], lw=1.3, color=UAV_COLOURS[q % len(UAV_COLOURS)],
-                label=f"UAV {q}: {decision.route_words[q]}")
+        draw_route(ax, inst.depot, inst.targets, r, q, decision.route_words[q], lw=1.3)
     d = decision.delta
     ax.set_title(f"decision: {decision.n_used} UAVs, Δ mission {d['mission']:.2f}, route {d['route']:.2f}", fontsize=8)
     ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.05), ncol=2, frameon=False)

@@ -11,7 +11,7 @@ import numpy as np
 import polars as pl
 from matplotlib.colors import ListedColormap
 
-from pipeline.reports.common import UAV_COLOURS, new_figure, save_figure
+from pipeline.reports.common import draw_route, new_figure, save_figure
 
 __all__ = ["has_truth", "transitions_figure", "label_errors_figure", "labels_figure", "trajectory_figure",
            "path_figure", "layout_figure", "success_figure", "note_figure", "belief_figures", "success_figures"]
@@ -185,8 +185,7 @@ def layout_figure(depot: np.ndarray, original: np.ndarray, moved: np.ndarray, ro
     ax.scatter(moved[:, 0], moved[:, 1], s=25, c="k", zorder=3, label="unseen layout")
     for u, r in enumerate(routes):
         if r:
-            pts = np.vstack([depot[:2], moved[np.asarray(r) - 1, :2], depot[:2]])
-            ax.plot(pts[:, 0], pts[:, 1], color=UAV_COLOURS[u % len(UAV_COLOURS)], lw=1.2, label=f"UAV {u + 1}")
+            draw_route(ax, depot, moved, r, u, lw=1.2)
     ax.scatter([depot[0]], [depot[1]], marker="s", s=40, c="crimson", zorder=4, label="depot")
     ax.set_aspect("equal")
     ax.legend(fontsize=6)

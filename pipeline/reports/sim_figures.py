@@ -9,11 +9,12 @@ import numpy as np
 import polars as pl
 from matplotlib.patches import Circle
 
+from pipeline.geometry import clearance
 from pipeline.reports.common import (
     PLANNER_COLOURS,
     PLANNER_LABELS,
-    UAV_COLOURS,
     draw_flight,
+    draw_route,
     draw_scene,
     new_figure,
     save_figure,
@@ -116,9 +117,8 @@ def new_target_figure(before, after, path: str | Path) -> Path:
         draw_scene(ax, inst if d is after else before.instance, n0)
         for q, r in enumerate(d.routes):
             if r:
-                pts = np.vstack([inst.depot[:2], d.instance.targets[np.asarray(r) - 1, :2], inst.depot[:2]])
                 changed = d is after and r != before.routes[q]
-                ax.plot(pts[:, 0], pts[:, 1], lw=2.2 if changed else 1.0, color=UAV_COLOURS[q % len(UAV_COLOURS)])
+                draw_route(ax, inst.depot, d.instance.targets, r, q, label=False, lw=2.2 if changed else 1.0)
         ax.set_title(title, fontsize=8)
     if ax2.get_legend_handles_labels()[0]:
         ax2.legend(fontsize=6, loc="lower left")
@@ -157,7 +157,7 @@ def closest_approach(log: pl.DataFrame, inst, moving: bool) -> tuple[int, int, f
     t = log["t"].to_numpy()[:, None] if moving else 0.0
     cx = obs[None, :, 0] + (obs[None, :, 3] * t if moving else 0.0)
     cy = obs[None, :, 1] + (obs[None, :, 4] * t if moving else 0.0)
-    d = np.hypot(xy[:, None, 0] - cx, xy[:, None, 1] - cy) - obs[None, :, 2]
+    d = clearance(xy[:, None, 0], xy[:, None, 1], cx, cy, obs[None, :, 2])
     k, j = np.unravel_index(np.argmin(d), d.shape)
     return int(k), int(j), float(d[k, j])
 

@@ -15,6 +15,7 @@ from pipeline.control.decision import Decision
 from pipeline.control.simulator import DELTA_TOL, ref_point
 from pipeline.evaluation.simulated import mission_seed, new_target_for
 from pipeline.evaluation.summary import Headline
+from pipeline.geometry import clearance
 from pipeline.reports.ablation_report import level_sentence
 from pipeline.reports.common import PLANNER_LABELS
 from pipeline.reports.figures import WORLDMODEL_FIGURES
@@ -77,7 +78,7 @@ def closest_approach_decision(planner, d, m, log: pl.DataFrame):
     if obs is None or log.height == 0:
         return None, ""
     xy = log.select("x", "y").to_numpy()
-    clear = (np.hypot(xy[:, None, 0] - obs[None, :, 0], xy[:, None, 1] - obs[None, :, 1]) - obs[None, :, 2]).min(axis=1)
+    clear = clearance(xy[:, None, 0], xy[:, None, 1], obs[None, :, 0], obs[None, :, 1], obs[None, :, 2]).min(axis=1)
     k = int(np.argmin(clear))
     row = log.row(k, named=True)
     q, t = int(row["uav_id"]), float(row["t"])

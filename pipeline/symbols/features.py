@@ -42,6 +42,7 @@ import numpy as np
 import polars as pl
 
 from pipeline.config import check, param
+from pipeline.geometry import clearance
 from pipeline.reduce import group_reduce, same_group
 from pipeline.schemas import polars_schema
 
@@ -135,7 +136,7 @@ def _obstacle_distance(mission: np.ndarray, t: np.ndarray, x: np.ndarray, y: np.
         o = pad[idx[a:b]]                                     # (n, width, 5)
         tt = t[a:b, None]
         cx, cy = o[..., 0] + o[..., 3] * tt, o[..., 1] + o[..., 4] * tt
-        d = np.hypot(x[a:b, None] - cx, y[a:b, None] - cy) - o[..., 2]
+        d = clearance(x[a:b, None], y[a:b, None], cx, cy, o[..., 2])
         d = np.where(np.isnan(d), np.inf, d)
         out[a:b] = d.min(axis=1)
     return out
