@@ -4,6 +4,7 @@ to obstacle boundaries."""
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 __all__ = ["segment_inside_length", "obstacle_matrix", "leg_costs", "tour_lengths", "path_length", "clearance"]
 
@@ -33,28 +34,38 @@ def tour_lengths(M: np.ndarray, routes: list[list[int]]) -> np.ndarray:
     return out
 
 
-def segment_inside_length(p: np.ndarray, q: np.ndarray, circles: np.ndarray) -> np.ndarray:
-    """Length of segments p[i] -> q[i] (k, 2) lying inside each circle (cx, cy, r), summed over circles."""
-    out = np.zeros(len(p))
-    if len(circles) == 0:
-        return out
-    d = q - p                                    # (k, 2)
-    L = np.hypot(d[:, 0], d[:, 1])
-    for cx, cy, r in circles:
-        f = p - np.array([cx, cy])
-        a = (d ** 2).sum(1)
-        b = 2 * (f * d).sum(1)
-        c = (f ** 2).sum(1) - r * r
-        disc = b * b - 4 * a * c
-        ok = (disc > 0) & (a > 0)
-        sq = np.sqrt(np.where(ok, disc, 0.0))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t1 = np.where(ok, (-b - sq) / (2 * a), 0.0)
-            t2 = np.where(ok, (-b + sq) / (2 * a), 0.0)
-        t1 = np.clip(t1, 0, 1)
-        t2 = np.clip(t2, 0, 1)
-        out += np.where(ok, (t2 - t1) * L, 0.0)
+@njit(cache=True)
+def _inside_lengths(p, q, circles):
+    out = np.zeros(p.shape[0])
+    for i in range(p.shape[0]):
+        dx, dy = q[i, 0] - p[i, 0], q[i, 1] - p[i, 1]
+        L = np.hypot(dx, dy)
+        a = dx * dx + dy * dy
+        for c in range(circles.shape[0]):
+            fx, fy = p[i, 0] - circles[c, 0], p[i, 1] - circles[c, 1]
+            r = circles[c, 2]
+            b = 2 * (fx * dx + fy * dy)
+            cc = (fx * fx + fy * fy) - r * r
+            disc = b * b - 4 * a * cc
+            if disc > 0 and a > 0:
+                sq = np.sqrt(disc)
+                t1 = (-b - sq) / (2 * a)
+                t2 = (-b + sq) / (2 * a)
+                t1 = t1 if t1 > 0.0 else 0.0
+                t1 = t1 if t1 < 1.0 else 1.0
+                t2 = t2 if t2 > 0.0 else 0.0
+                t2 = t2 if t2 < 1.0 else 1.0
+                out[i] += (t2 - t1) * L
     return out
+
+
+def segment_inside_length(p: np.ndarray, q: np.ndarray, circles: np.ndarray) -> np.ndarray:
+    """Length of segments p[i] -> q[i] (k, 2) lying inside each circle (cx, cy, r), summed over circles: the chord
+    between the roots t1 <= t2 of |p + t (q − p) − c|² = r², both clipped to [0, 1]."""
+    p = np.ascontiguousarray(p, dtype=np.float64)
+    q = np.ascontiguousarray(q, dtype=np.float64)
+    circles = np.ascontiguousarray(circles, dtype=np.float64).reshape(-1, 3)
+    return _inside_lengths(p[:, :2], q[:, :2], circles)
 
 
 def obstacle_matrix(nodes_xy: np.ndarray, static: np.ndarray, margin: float) -> np.ndarray:

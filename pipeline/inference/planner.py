@@ -192,7 +192,7 @@ class Planner:
         qs = fly.sum(axis=1)
         d_g = np.zeros((n_cand, n_fleet))
         s_g = np.zeros((n_cand, n_fleet))
-        for qv in np.unique(qs):
+        for qv in sorted(set(qs.tolist())):
             sel = fly & (qs == qv)[:, None]
             b, _, _ = ms.beliefs(ms.context(int(qv)), masks_after[sel], cost_g[sel])
             d_g[sel], s_g[sel] = b.delta, b.surprise
@@ -230,7 +230,7 @@ class Planner:
         keep = np.arange(len(routes)) != u
         costs = rsc.costs(orders, (padded[0][keep], padded[1][keep]))        # against the other UAVs' routes
         syms = rsc.symbols(orders)
-        b, J, _ = rsc.beliefs(sup, c_hat, syms, costs)
+        b, J = rsc.beliefs(sup, c_hat, syms, costs)
         rs = b.delta + b.surprise if cfg.rule == "free_energy" else b.delta
         i = select(rs, costs, cfg.route.delta_tie)
         table = {"uav_id": np.full(len(idx), u, dtype=np.int32), "candidate": np.arange(len(idx), dtype=np.int32),

@@ -23,13 +23,13 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from pipeline.inference.belief import Belief, score, select
+from pipeline.inference.belief import Belief, _score_rows, select
 from pipeline.inference.config import RouteLevelConfig
 from pipeline.inference.lexicon import Lexicon, Support, edit_distance_matrix
 from pipeline.inference.scene import Scene
 from pipeline.inference.tours import nn_order, pad, route_costs, route_symbols, two_opt, word_orders
 
-__all__ = ["RouteResult", "RouteScorer", "route_candidates", "choose_route", "instance_scale"]
+__all__ = ["RouteResult", "RouteScorer", "route_candidates", "choose_route"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,24 +94,54 @@ class RouteScorer:
         sup = self.lex.support("mission", "route", near)
         return Support(parent=sup.parent, requested=0, ids=sup.ids, log_p=sup.log_p, n=sup.n)
 
-    def beliefs(self, sup: Support, c_hat: np.ndarray, syms: tuple, costs: np.ndarray,
-                scale: float | None = None) -> tuple[Belief, np.ndarray, float]:
-        """Beliefs of candidates with route words ``syms`` (from :meth:`symbols`) and costs; ``scale``
-        rescales the expert's typical costs to this instance (default: from these candidates, see
-        :func:`instance_scale`). Returns (belief, J, scale)."""
+    def beliefs(self, sup: Support, c_hat: np.ndarray, syms: tuple, costs: np.ndarray) -> tuple[Belief, np.ndarray]:
+        """Beliefs of candidates with route words ``syms`` (from :meth:`symbols`) and costs (:func:`_route_beliefs`).
+        Returns (belief, J)."""
         seq, slen, sense = syms
-        J = np.empty((len(slen), len(sup.ids) + 1))
-        J[:, 0] = self.cfg.tau
-        if len(sup.ids):
-            lex = self.lex
-            u, inv = _distinct_words(seq, slen, sense)        # candidates often share a route word
-            d = edit_distance_matrix(seq[u], slen[u], sense[u], lex.route_seq[sup.ids], lex.route_len[sup.ids],
-                                     lex.route_sense[sup.ids])[inv]
-            if scale is None:
-                scale = instance_scale(d, costs, c_hat) if self.cfg.cost_reference == "instance" else 1.0
-            ch = c_hat * scale
-            J[:, 1:] = d + self.cfg.kappa * np.maximum(0.0, costs[:, None] - ch[None, :]) / ch[None, :]
-        return score(J, sup.log_p, self.cfg.beta), J, 1.0 if scale is None else float(scale)
+        lex, cfg = self.lex, self.cfg
+        J, *b = _route_beliefs(seq, slen, sense, lex.route_seq[sup.ids], lex.route_len[sup.ids],
+                               lex.route_sense[sup.ids], np.ascontiguousarray(costs, dtype=np.float64), c_hat,
+                               sup.log_p, cfg.tau, cfg.kappa, cfg.beta, cfg.cost_reference == "instance")
+        return Belief(*b), J
+
+
+@njit(cache=True)
+def _route_beliefs(seq, slen, sense, wseq, wlen, wsense, costs, c_hat, log_p, tau, kappa, beta, instance):
+    """J(o, w, a) = d_E(σ(a), w) + κ · max(0, c(a) − s ĉ(w)) / (s ĉ(w)) of every candidate against every route word
+    of the support (column 0 = ∅, J = τ), scored by :func:`pipeline.inference.belief.score` -> (J, Belief arrays).
+    Edit distances are computed once per distinct route word.
+
+    s is ĉ "scaled to the observed instance" (DESIGN §5.3; 1 unless ``instance``): the factor that makes the
+    cheapest candidate exactly typical, s = min_a c(a) / ĉ(w_a) with w_a the symbol nearest to a's own (smallest
+    d_E). The expert's statistics of a symbol are averages over missions of every size and layout; s carries them to
+    this instance, so that the cost excess measures a candidate against what this instance admits."""
+    n, k = slen.shape[0], wlen.shape[0]
+    J = np.empty((n, k + 1))
+    J[:, 0] = tau
+    if k:
+        u, inv = _distinct_words(seq, slen, sense)        # candidates often share a route word
+        du = edit_distance_matrix(seq[u], slen[u], sense[u], wseq, wlen, wsense)
+        scale = 1.0
+        if instance:
+            lo, found = np.inf, False
+            for i in range(n):
+                row = inv[i]
+                w = 0
+                for j in range(1, k):
+                    if du[row, j] < du[row, w]:
+                        w = j
+                r = costs[i] / c_hat[w]
+                if np.isfinite(r) and r > 0 and r < lo:
+                    lo, found = r, True
+            if found:
+                scale = lo
+        for i in range(n):
+            row = inv[i]
+            for j in range(k):
+                ch = c_hat[j] * scale
+                J[i, j + 1] = du[row, j] + kappa * max(0.0, costs[i] - ch) / ch
+    delta, surpr, mapi, mapm, novel = _score_rows(J, log_p, beta)
+    return J, delta, surpr, mapi, mapm, novel
 
 
 @njit(cache=True)
@@ -145,17 +175,6 @@ def _rows(orders):
     if isinstance(orders, np.ndarray) and orders.ndim == 2:
         return orders, np.full(len(orders), orders.shape[1], dtype=np.int64)
     return pad(orders)
-
-
-def instance_scale(d: np.ndarray, costs: np.ndarray, c_hat: np.ndarray) -> float:
-    """ĉ "scaled to the observed instance" (DESIGN §5.3): the factor s that makes the cheapest candidate
-    exactly typical, s = min_a c(a) / ĉ(w_a) with w_a the symbol nearest to a's own (smallest d). The
-    expert's statistics of a symbol are averages over missions of every size and layout; s carries them
-    to this instance, so that the cost excess measures a candidate against what this instance admits."""
-    w = np.argmin(d, axis=1)
-    ratio = costs / c_hat[w]
-    ok = np.isfinite(ratio) & (ratio > 0)
-    return float(ratio[ok].min()) if ok.any() else 1.0
 
 
 def _sweeps(scene: Scene, group: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -215,7 +234,7 @@ def choose_route(scorer: RouteScorer, group: np.ndarray, mission_id: int, mask: 
     def decide(orders):
         costs = scorer.costs(orders, others)
         syms = scorer.symbols(orders)
-        b, J, _ = scorer.beliefs(sup, c_hat, syms, costs)
+        b, J = scorer.beliefs(sup, c_hat, syms, costs)
         sc = b.delta + b.surprise if rule == "free_energy" else b.delta
         return costs, syms, b, J, sc, select(sc, costs, cfg.delta_tie)
 

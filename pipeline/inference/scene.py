@@ -4,35 +4,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
-from pipeline.geometry import obstacle_matrix
+from pipeline.geometry import obstacle_matrix, segment_inside_length
 from pipeline.scenarios import MissionInstance
 
 __all__ = ["Scene", "letter_centres"]
-
-
-@njit(cache=True)
-def _inside_from(p, nodes, circles, margin):
-    """Length of each segment p → nodes[i] inside the circles inflated by ``margin`` (summed over circles):
-    the one new row of :func:`pipeline.geometry.obstacle_matrix` (same chord formula)."""
-    out = np.zeros(nodes.shape[0])
-    for i in range(nodes.shape[0]):
-        dx, dy = nodes[i, 0] - p[0], nodes[i, 1] - p[1]
-        a = dx * dx + dy * dy
-        L = np.sqrt(a)
-        for c in range(circles.shape[0]):
-            fx, fy = p[0] - circles[c, 0], p[1] - circles[c, 1]
-            r = circles[c, 2] + margin
-            b = 2 * (fx * dx + fy * dy)
-            cc = fx * fx + fy * fy - r * r
-            disc = b * b - 4 * a * cc
-            if disc > 0 and a > 0:
-                sq = np.sqrt(disc)
-                t1 = min(max((-b - sq) / (2 * a), 0.0), 1.0)
-                t2 = min(max((-b + sq) / (2 * a), 0.0), 1.0)
-                out[i] += (t2 - t1) * L
-    return out
 
 
 def letter_centres(grid) -> np.ndarray:
@@ -91,7 +67,9 @@ class Scene:
         O[:n1, :n1] = self.O
         so = instance.static_obstacles
         if len(so):
-            o = _inside_from(p, nodes[:n1], np.ascontiguousarray(so), instance.d_min_obs)
+            circles = np.array(so[:, :3], dtype=np.float64)
+            circles[:, 2] += instance.d_min_obs
+            o = segment_inside_length(nodes[:n1], np.broadcast_to(p, (n1, 2)), circles)   # as obstacle_matrix: i < new
             O[-1, :n1] = o
             O[:n1, -1] = o
         xy = nodes - instance.depot[None, :2]

@@ -144,5 +144,6 @@ def test_scene_extended_by_one_target_equals_a_rebuilt_scene(small_world, small_
             continue
         inst2 = m.replace(targets=np.vstack([m.targets, [[m.static_obstacles[0, 0] + 1, 40.0, m.altitude]]]))
         a, b = Scene.build(m, grid).with_target(inst2, grid), Scene.build(inst2, grid)
-        for k in ("D", "O", "xy", "letters", "theta"):
+        for k in ("D", "xy", "letters", "theta"):
             np.testing.assert_allclose(getattr(a, k), getattr(b, k), rtol=0, atol=1e-9, err_msg=k)
+        np.testing.assert_array_equal(a.O, b.O)          # the same chord kernel, bit for bit
