@@ -88,7 +88,10 @@ def _orient(ax, ay, bx, by, cx, cy):
 
 @njit(cache=True)
 def segments_cross(ax, ay, bx, by, cx, cy, dx, dy):
-    """Proper intersection of segments ab and cd (touching endpoints do not count)."""
+    """Proper intersection of segments ab and cd (touching endpoints do not count). Segments whose bounding boxes
+    are apart cannot cross: they are rejected before the orientation tests."""
+    if max(ax, bx) < min(cx, dx) or max(cx, dx) < min(ax, bx) or max(ay, by) < min(cy, dy) or max(cy, dy) < min(ay, by):
+        return False
     o1 = _orient(ax, ay, bx, by, cx, cy)
     o2 = _orient(ax, ay, bx, by, dx, dy)
     o3 = _orient(cx, cy, dx, dy, ax, ay)
