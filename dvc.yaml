@@ -577,10 +577,7 @@ stages:
     - pipeline/config.py
     - pipeline/control
     - pipeline/errors.py
-    - pipeline/evaluation/__init__.py
-    - pipeline/evaluation/metrics.py
-    - pipeline/evaluation/simulated.py
-    - pipeline/evaluation/summary.py
+    - pipeline/evaluation
     - pipeline/expert
     - pipeline/geometry.py
     - pipeline/inference

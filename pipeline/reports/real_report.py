@@ -31,7 +31,7 @@ def _fig20_caption(b: dict) -> str:
 
 def real_section(belief_details: dict, real_details: dict) -> tuple[list[Table], list[Figure]]:
     """(tables, figures) of the real-flight validation, from reports/eval/{belief,real}.json (its claims:
-    :mod:`pipeline.reports.claims`)."""
+    :mod:`pipeline.evaluation.claims`)."""
     belief, real = belief_details.get("headline", {}), real_details.get("headline", {})
     exps = real_details.get("experiments", [])
     synth = sum(1 for e in exps if e.get("synthetic"))

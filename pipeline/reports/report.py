@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import hashlib
 import html
-import math
 import subprocess
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
+from pipeline.evaluation.claims import Claim, fmt
 from pipeline.io import write_text
 from pipeline.reports.common import PLANNER_LABELS
 from pipeline.reports.markdown import Markdown, md_escape
@@ -66,15 +66,6 @@ class Table:
     note: str = ""  # one line under the title (the source file, caveats); written by code
 
 
-@dataclass(frozen=True)
-class Claim:
-    text: str  # the claim, with its test (written by code: Markdown)
-    paper: str  # what the paper says (written by code: Markdown)
-    measured: str  # what was measured (plain text: escaped for Markdown)
-    held: bool | None  # None: not measurable here
-    beyond: bool = False  # a claim beyond the paper's
-
-
 def _sha(path: Path) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as fh:
@@ -114,14 +105,6 @@ def _dir_sha(d: Path) -> str:
         h.update(str(f.relative_to(d)).encode())
         h.update(_sha(f).encode())
     return h.hexdigest()[:16]
-
-
-def fmt(x, digits: int = 3) -> str:
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "–"
-    if isinstance(x, (int,)) and not isinstance(x, bool):
-        return f"{x:,}"
-    return f"{x:.{digits}f}" if abs(x) < 1000 else f"{x:,.0f}"
 
 
 def by_n_rows(summary: dict, metrics: list[str], planners) -> list[list[str]]:

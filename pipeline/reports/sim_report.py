@@ -11,7 +11,7 @@ import numpy as np
 import polars as pl
 
 from pipeline.control.context import MotionContext
-from pipeline.control.decision import Decision
+from pipeline.control.decision import Decision, LevelRecord
 from pipeline.control.simulator import DELTA_TOL, ref_point
 from pipeline.evaluation.simulated import mission_seed, new_target_for
 from pipeline.evaluation.summary import Headline
@@ -97,7 +97,8 @@ def closest_approach_decision(planner, d, m, log: pl.DataFrame):
     c = planner.motion_step(ctx)
     if c is None:
         return None, ""
-    return pl.DataFrame(c.table), f"motion level, UAV {q} at t = {t:.0f} s, {float(clear[k]):.0f} m from an obstacle"
+    table = LevelRecord("motion", c.table, c.delta, c.surprise).candidates     # lazy columns built here
+    return table, f"motion level, UAV {q} at t = {t:.0f} s, {float(clear[k]):.0f} m from an obstacle"
 
 
 # ------------------------------------------------------------------------------------------- figures

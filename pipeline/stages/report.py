@@ -18,11 +18,11 @@ from pathlib import Path
 
 import polars as pl
 
+from pipeline.evaluation.claims import ClaimInputs, claims
 from pipeline.evaluation.summary import Headline
 from pipeline.inference import Planner
 from pipeline.io import read_table, scan_table
 from pipeline.reports.ablation_report import ablation_section
-from pipeline.reports.claims import ClaimInputs, claims
 from pipeline.reports.real_report import real_section
 from pipeline.reports.report import run_info, write_latency_page, write_page, write_report
 from pipeline.reports.sim_report import SimReportInputs, metric_rows, sim_section

@@ -6,7 +6,7 @@ import copy
 
 import pytest
 
-from pipeline.reports.claims import CLAIMS, N_PAPER, ClaimInputs, claims
+from pipeline.evaluation.claims import CLAIMS, N_PAPER, ClaimInputs, claims
 
 
 def ci(m, h=0.01, n=100):

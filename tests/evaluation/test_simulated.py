@@ -126,3 +126,22 @@ def test_closed_loop_subset_spreads_over_n(small_world):
     ns = {m.mission_id: m.n_targets for m in ms}
     logged = logged_missions(ms, set(picked), 2)
     assert ns[logged[0]] == max(ns[i] for i in picked)
+
+
+def test_the_reports_closest_approach_decision_has_its_candidates_built(evaluated, small_paths):
+    """Fig. 4's motion panel: the decision rebuilt from a flight log, its candidate table with every column built
+    (the words and posterior masses are computed on first read)."""
+    from pipeline.inference import Planner
+    from pipeline.reports.sim_report import closest_approach_decision
+    from pipeline.worldmodel import WorldModel
+
+    out, _, _, missions = evaluated
+    planner = Planner(WorldModel.load(small_paths[0]), PlannerConfig(), ExpertConfig())
+    flown = out.logs.filter(pl.col("planner").str.starts_with("proposed"))
+    m = next(m for m in missions if m.mission_id in set(flown["mission_id"].to_list()) and
+             len(m.static_obstacles) + len(m.dynamic_obstacles))
+    table, title = closest_approach_decision(planner, planner.plan(m), m,
+                                             flown.filter(pl.col("mission_id") == m.mission_id))
+    assert table is not None and table.height and "from an obstacle" in title
+    assert table["word"].dtype == pl.Utf8 and set(table["word"]) <= set(planner.motion.words)
+    assert table["q_map"].dtype == pl.Float64 and table["q_map"].is_between(0, 1).all()

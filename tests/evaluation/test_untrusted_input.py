@@ -14,8 +14,8 @@ import polars as pl
 import pytest
 import yaml
 
-from pipeline.reports.claims import ClaimInputs
-from pipeline.reports.claims import claims as all_claims
+from pipeline.evaluation.claims import ClaimInputs
+from pipeline.evaluation.claims import claims as all_claims
 from pipeline.reports.markdown import Markdown, md_escape
 from pipeline.reports.real_report import real_section
 from pipeline.reports.report import Claim, Figure, Table, write_latency_page, write_page, write_report

@@ -8,13 +8,34 @@ input and watch its verdict flip (tests/evaluation/test_claims.py)."""
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from pipeline.evaluation.summary import Headline
-from pipeline.reports.report import Claim, fmt
 
-__all__ = ["ClaimInputs", "CLAIMS", "claims", "ci_text", "lower"]
+__all__ = ["Claim", "ClaimInputs", "CLAIMS", "claims", "ci_text", "lower", "fmt"]
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim and its verdict, as the report shows it."""
+
+    text: str  # the claim, with its test (written by code: Markdown)
+    paper: str  # what the paper says (written by code: Markdown)
+    measured: str  # what was measured (plain text: escaped for Markdown)
+    held: bool | None  # None: not measurable here
+    beyond: bool = False  # a claim beyond the paper's
+
+
+def fmt(x, digits: int = 3) -> str:
+    """A measured number as the report prints it: "–" when missing, thousands separated, ``digits`` decimals below
+    1,000."""
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "–"
+    if isinstance(x, (int,)) and not isinstance(x, bool):
+        return f"{x:,}"
+    return f"{x:.{digits}f}" if abs(x) < 1000 else f"{x:,.0f}"
 
 
 @dataclass(frozen=True)
