@@ -137,12 +137,15 @@ def main() -> int:
     ins = np.array([r["insert_s"] for r in rows])
     exp_s = np.array([r["expert_s"] for r in rows])
     vrp_s = np.array([r["pyvrp_s"] for r in rows])
-    big = N >= 45
+    big, b40 = N >= 45, N >= 40
     ok = True
-    print(f"== (a) latency on {len(rows)} unseen test missions (N {N.min()}..{N.max()}; {big.sum()} with N >= 45)")
+    print(f"== (a) latency on {len(rows)} unseen test missions (N {N.min()}..{N.max()}; {b40.sum()} with N >= 40, "
+          f"{big.sum()} with N >= 45); one call each, as a user's first decision on a mission")
     print(f"plan           median {np.median(lat) * 1e3:7.2f} ms  p95 {q(lat, .95) * 1e3:7.2f} ms   N>=45: median "
           f"{np.median(lat[big]) * 1e3:.2f} ms, p95 {q(lat[big], .95) * 1e3:.2f} ms   (target <= 20 ms at N = 50)")
-    print(f"on_new_target  median {np.median(ins) * 1e3:7.3f} ms  p95 {q(ins, .95) * 1e3:7.3f} ms   (target <= 1 ms)")
+    print(f"               N>=40: median {np.median(lat[b40]) * 1e3:.2f} ms   (headroom target <= 10 ms)")
+    print(f"on_new_target  median {np.median(ins) * 1e3:7.3f} ms  p95 {q(ins, .95) * 1e3:7.3f} ms   N>=40: median "
+          f"{np.median(ins[b40]) * 1e3:.3f} ms   (target <= 1 ms; headroom target <= 0.5 ms)")
     print(f"GA-RF re-run   median {np.median(exp_s) * 1e3:7.1f} ms  p95 {q(exp_s, .95) * 1e3:7.1f} ms   "
           f"-> on_new_target is {np.median(exp_s) / np.median(ins):,.0f}x faster, "
           f"plan {np.median(exp_s) / np.median(lat):.1f}x")
