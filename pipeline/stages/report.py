@@ -1,6 +1,7 @@
 """Stage `report`: one PNG per paper figure, `reports/REPORT.md` and `reports/index.html`, from the
 evaluation tables and metrics (paper figure numbers, in their order of appearance; the sections:
-:mod:`pipeline.reports.sim_report`, :mod:`~pipeline.reports.ablation_report`, :mod:`~pipeline.reports.real_report`).
+:mod:`pipeline.reports.sim_report`, :mod:`~pipeline.reports.ablation_report`, :mod:`~pipeline.reports.real_report`,
+assembled by :func:`pipeline.reports.build.build_report`).
 
 Reads  the deps dvc.yaml declares for it: data/eval/{sim_runs,sim_flights,sim_logs}.parquet,
        reports/eval/{headline,summary,compare,ablations}.json, data/scenarios/*, data/demos/{plans,trajectories,costs}/,
@@ -18,14 +19,12 @@ from pathlib import Path
 
 import polars as pl
 
-from pipeline.evaluation.claims import ClaimInputs, claims
 from pipeline.evaluation.summary import Headline
 from pipeline.inference import Planner
 from pipeline.io import read_table, scan_table
-from pipeline.reports.ablation_report import ablation_section
-from pipeline.reports.real_report import real_section
+from pipeline.reports.build import ReportInputs, build_report
 from pipeline.reports.report import run_info, write_latency_page, write_page, write_report
-from pipeline.reports.sim_report import SimReportInputs, metric_rows, sim_section
+from pipeline.reports.sim_report import SimReportInputs, metric_rows
 from pipeline.scenarios import missions_from_tables
 from pipeline.stages.common import TIMINGS, setup, stage_io
 from pipeline.worldmodel import WorldModel
@@ -41,7 +40,7 @@ def main() -> None:
              for k, f in (("latency", "latency.json"), ("ablations", "ablations.json"))}    # absent = not measured
     demo = {n: read_table(io.dep(f"demos/{n}"), n) for n in ("plans", "costs")}   # small; trajectories: scanned
     ev, head = p.evaluate_sim, Headline.from_json(js["headline"], str(io.dep("eval/headline.json")))
-    inp = SimReportInputs(
+    sim = SimReportInputs(
         params=p, missions={m.mission_id: m for m in missions_from_tables(tabs["missions"], tabs["targets"],
                                                                           tabs["obstacles"])},
         flights=read_table(io.dep("sim_flights.parquet"), "sim_flights"),
@@ -52,20 +51,13 @@ def main() -> None:
         metric_rows=metric_rows(ev.planners, ev.filters, lambda path: io.dep(path).read_text()),
         planner=lambda: Planner(WorldModel.load(io.dep("models/worldmodel")), p.planner, p.expert.planner),
         fig_dir=io.out("fig02_ga_rf_solution.png").parent)
-    tables, figs = sim_section(inp)
-    ab_tables, ab_figs = ablation_section(js["ablations"])
-    real_tables, real_figs = real_section(js["belief"], js["real"])
-    tables = tables[:1] + ab_tables + tables[1:] + real_tables
-    figs += ab_figs + real_figs
-    checks = claims(ClaimInputs(compare=js["compare"], summary=js["summary"], headline=head,
-                                ablations=js["ablations"], belief=js["belief"], real=js["real"],
-                                latency=timed["latency"], filters=tuple(ev.filters)))
+    rep = build_report(ReportInputs(sim, js["ablations"], js["belief"], js["real"], timed["latency"]))
     info = run_info(Path.cwd(), [d for d in io.deps if not d.startswith("pipeline/")])
-    write_report(io.out("REPORT.md"), info, tables, figs, checks)
-    write_page(io.out("index.html"), tables, figs, checks)
+    write_report(io.out("REPORT.md"), info, rep.tables, rep.figures, rep.claims)
+    write_page(io.out("index.html"), rep.tables, rep.figures, rep.claims)
     write_latency_page(TIMINGS / "latency.md", info, timed["latency"], timed["ablations"])
-    logging.info("report: %d figures, %d claims (%d did not hold)", len(figs), len(checks),
-                 sum(1 for c in checks if c.held is False))
+    logging.info("report: %d figures, %d claims (%d did not hold)", len(rep.figures), len(rep.claims),
+                 sum(1 for c in rep.claims if c.held is False))
 
 
 if __name__ == "__main__":
