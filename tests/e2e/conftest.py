@@ -19,11 +19,16 @@ def _repo_files() -> list[str]:
 
 
 def copy_repo(dest: Path) -> Path:
-    """Copy the tracked + untracked-not-ignored files, .git and .dvc (no data, no .venv) to ``dest``."""
+    """Copy the tracked + untracked-not-ignored files, numba's kernel caches, .git and .dvc (no data, no .venv) to
+    ``dest``."""
     for f in _repo_files():
         target = dest / f
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / f, target)
+    for f in (ROOT / "pipeline").rglob("__pycache__/*.nb[ic]"):   # numba's compiled kernels: the copy's sources keep
+        target = dest / f.relative_to(ROOT)                          # their mtimes (copy2), so the caches stay valid
+        target.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(f, target)
     shutil.copytree(ROOT / ".git", dest / ".git", dirs_exist_ok=True)
     shutil.copytree(ROOT / ".dvc", dest / ".dvc", dirs_exist_ok=True, ignore=shutil.ignore_patterns("tmp", "cache"))
     return dest
