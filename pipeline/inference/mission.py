@@ -44,7 +44,7 @@ from pipeline.symbols.mission import context_key
 from pipeline.worldmodel import NOVELTY_ID
 
 __all__ = ["Allocation", "Allocations", "MissionResult", "mission_candidates", "score_allocations", "q_candidates",
-           "MissionScorer", "fleet_insertions"]
+           "MissionScorer", "fleet_insertions", "first_equal_rows"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,7 +113,7 @@ def _canon_rows(A):
 
 
 @njit(cache=True)
-def _first_equal_rows(keys):
+def first_equal_rows(keys):
     """Index of the first row equal to each row of ``keys`` (n, W) uint64 (an open-addressing hash table)."""
     rows, W = keys.shape
     size = 1
@@ -154,7 +154,7 @@ def _same_groups(A, qmax):
         for i in range(n):
             t = i + 1
             bits[a * qmax + A[a, i], t >> 6] |= np.uint64(1) << np.uint64(t & 63)
-    rep = _first_equal_rows(bits)
+    rep = first_equal_rows(bits)
     for r in range(na * qmax):
         empty = True
         for w in range(bits.shape[1]):
@@ -228,7 +228,7 @@ def _mission_rows(masks, cost, wmasks, c_hat, log_p, tau, kappa, beta):
     keys = np.empty((n, 2), np.uint64)
     keys[:, 0] = masks
     keys[:, 1] = cost.view(np.uint64)
-    rep = _first_equal_rows(keys)
+    rep = first_equal_rows(keys)
     delta = np.empty(n)
     surpr = np.empty(n)
     mapi = np.empty(n, np.int64)

@@ -354,8 +354,8 @@ class MotionLevel:
             cfg.kappa, cfg.beta, self.rule == "free_energy", cfg.delta_tie)
         table = None
         if ctx.record:      # the posterior's masses only when the table is read (LevelRecord.candidates)
-            belief = functools.cache(lambda: score(J, self._log_prior_masked(observed, route_id), cfg.beta))
             route_id = int(ctx.route_id)
+            belief = functools.cache(lambda: score(J, self._log_prior_masked(observed, route_id), cfg.beta))
             table = {"uav_id": np.full(len(cands), ctx.uav, dtype=np.int32),
                      "candidate": np.arange(len(cands), dtype=np.int32),
                      "word": lambda: [self.words[c] for c in cands], "speed": self.speed[cands],

@@ -26,6 +26,7 @@ from numba import njit
 from pipeline.inference.belief import Belief, _score_rows, select
 from pipeline.inference.config import RouteLevelConfig
 from pipeline.inference.lexicon import Lexicon, Support, edit_distance_matrix
+from pipeline.inference.mission import first_equal_rows
 from pipeline.inference.scene import Scene
 from pipeline.inference.tours import nn_order, pad, route_costs, route_symbols, two_opt, word_orders
 
@@ -146,28 +147,26 @@ def _route_beliefs(seq, slen, sense, wseq, wlen, wsense, costs, c_hat, log_p, ta
 
 @njit(cache=True)
 def _distinct_words(seq, slen, sense):
-    """Rows of the first candidate of every distinct route word, and each candidate's index into them."""
-    n = slen.shape[0]
+    """Rows of the first candidate of every distinct route word, and each candidate's index into them (route words
+    as :func:`~pipeline.inference.tours.route_symbols` pads them: -1 after the letters)."""
+    n, w = seq.shape
+    keys = np.empty((n, w + 2), np.uint64)
+    for i in range(n):
+        keys[i, 0] = slen[i]
+        keys[i, 1] = sense[i]
+        for t in range(w):
+            keys[i, t + 2] = seq[i, t]
+    rep = first_equal_rows(keys)
     first = np.empty(n, np.int64)
+    slot = np.empty(n, np.int64)
     inv = np.empty(n, np.int64)
     k = 0
     for i in range(n):
-        inv[i] = -1
-        for u in range(k):
-            j = first[u]
-            if slen[j] == slen[i] and sense[j] == sense[i]:
-                same = True
-                for t in range(slen[i]):
-                    if seq[j, t] != seq[i, t]:
-                        same = False
-                        break
-                if same:
-                    inv[i] = u
-                    break
-        if inv[i] < 0:
+        if rep[i] == i:
+            slot[i] = k
             first[k] = i
-            inv[i] = k
             k += 1
+        inv[i] = slot[rep[i]]
     return first[:k].copy(), inv
 
 
