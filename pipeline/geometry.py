@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["segment_inside_length", "obstacle_matrix", "leg_costs", "tour_lengths", "path_length", "clearance"]
+__all__ = ["segment_inside_length", "obstacle_matrix", "inflated", "leg_costs", "tour_lengths", "path_length",
+           "clearance"]
 
 
 def clearance(x, y, cx, cy, r) -> np.ndarray:
@@ -68,13 +69,19 @@ def segment_inside_length(p: np.ndarray, q: np.ndarray, circles: np.ndarray) -> 
     return _inside_lengths(p[:, :2], q[:, :2], circles)
 
 
+def inflated(static: np.ndarray, margin: float) -> np.ndarray:
+    """Static obstacles (S, 3: cx, cy, r) with their radii grown by ``margin`` (a new float64 array)."""
+    circles = np.array(static, dtype=np.float64).reshape(-1, 3)
+    circles[:, 2] = circles[:, 2] + margin
+    return circles
+
+
 def obstacle_matrix(nodes_xy: np.ndarray, static: np.ndarray, margin: float) -> np.ndarray:
     """O[i, j]: length of leg i -> j inside the static obstacles inflated by ``margin`` (symmetric)."""
     n = len(nodes_xy)
     if len(static) == 0:
         return np.zeros((n, n))
-    circles = static.copy()
-    circles[:, 2] = circles[:, 2] + margin
+    circles = inflated(static, margin)
     ii, jj = np.triu_indices(n, 1)
     vals = segment_inside_length(nodes_xy[ii], nodes_xy[jj], circles)
     O = np.zeros((n, n))

@@ -4,8 +4,73 @@ from __future__ import annotations
 
 import numpy as np
 import polars as pl
+from numba import njit
 
-__all__ = ["group_reduce", "same_group"]
+__all__ = ["group_reduce", "same_group", "np_sum"]
+
+
+@njit(cache=True)
+def _block_sum(a, lo, n):
+    """numpy's pairwise_sum on a block of n <= 128: sequential below 8, else 8 running sums, then the rest."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r = np.empty(8)
+    for t in range(8):
+        r[t] = a[lo + t]
+    i = 8
+    while i < n - n % 8:
+        for t in range(8):
+            r[t] += a[lo + i + t]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit(cache=True)
+def _pairwise_sum(a):
+    """numpy's recursive halving above 128 elements (n/2 rounded down to a multiple of 8, then the rest), written
+    with an explicit stack (a recursive numba function does not survive its on-disk cache)."""
+    n = a.shape[0]
+    if n <= 128:
+        return _block_sum(a, 0, n)
+    lo_s = np.empty(128, np.int64)        # frames: (lo, n, combine?) — depth <= 2 log2(n)
+    n_s = np.empty(128, np.int64)
+    c_s = np.empty(128, np.bool_)
+    vals = np.empty(128)
+    top, nv = 0, 0
+    lo_s[0], n_s[0], c_s[0] = 0, n, False
+    top = 1
+    while top:
+        top -= 1
+        lo, m, comb = lo_s[top], n_s[top], c_s[top]
+        if comb:
+            nv -= 1
+            vals[nv - 1] = vals[nv - 1] + vals[nv]
+        elif m <= 128:
+            vals[nv] = _block_sum(a, lo, m)
+            nv += 1
+        else:
+            m2 = m // 2
+            m2 -= m2 % 8
+            lo_s[top], n_s[top], c_s[top] = lo, m, True
+            lo_s[top + 1], n_s[top + 1], c_s[top + 1] = lo + m2, m - m2, False
+            lo_s[top + 2], n_s[top + 2], c_s[top + 2] = lo, m2, False
+            top += 3
+    return vals[0]
+
+
+@njit(cache=True)
+def np_sum(a):
+    """Σ of a contiguous float64 vector in exactly numpy's order (``np.add.reduce``, also a C-contiguous array's
+    ``sum(axis=-1)``: the identity 0 plus a pairwise sum — 8 running sums per block of up to 128 elements, halves
+    above), so that a kernel reproduces a numpy sum bit for bit (a test checks it against numpy)."""
+    return 0.0 + _pairwise_sum(a)
 
 
 def same_group(*keys: np.ndarray) -> np.ndarray:

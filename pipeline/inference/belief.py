@@ -150,6 +150,8 @@ def total_abnormality(deltas: Mapping[str, float], lambdas: Mapping[str, float])
 def _select(score, cost, delta_tie):
     lo = np.inf
     for v in score:
+        if v != v:
+            return -2                       # NaN
         if v < lo:
             lo = v
     best = -1
@@ -166,6 +168,7 @@ def select(score: np.ndarray, cost: np.ndarray, delta_tie: float) -> int:
     score = np.asarray(score, dtype=np.float64)
     if score.size == 0:
         raise ValueError("select: no candidates")
-    if np.isnan(score).any():
+    i = int(_select(score, np.asarray(cost, dtype=np.float64), float(delta_tie)))
+    if i == -2:
         raise ValueError("select: NaN score")
-    return int(_select(score, np.asarray(cost, dtype=np.float64), float(delta_tie)))
+    return i

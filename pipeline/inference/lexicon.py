@@ -197,7 +197,8 @@ class Lexicon:
         return w
 
     def route_word(self, seq, sense: int) -> str:
-        return "-".join(self.labels[int(s)] for s in seq) + ":" + SENSES[int(sense)]
+        labels = self.labels
+        return "-".join([labels[s] for s in np.asarray(seq).tolist()]) + ":" + SENSES[int(sense)]
 
     def mission_id(self, mask: int) -> int:
         """World-model id of the mission word with these letters (0 = ∅ / never demonstrated)."""

@@ -40,6 +40,7 @@ from pipeline.inference.config import MissionLevelConfig
 from pipeline.inference.lexicon import Lexicon, Support, _popcount64
 from pipeline.inference.scene import Scene
 from pipeline.inference.tours import insertion_deltas, nn_order, tour_length, two_opt
+from pipeline.reduce import np_sum
 from pipeline.symbols.mission import context_key
 from pipeline.worldmodel import NOVELTY_ID
 
@@ -219,12 +220,46 @@ class MissionResult:
 
 
 @njit(cache=True)
+def _group_cost(L, O, n, service_m, w_dist, w_bal, l_ref, w_safe):
+    """c = ω_d J_dist + ω_b J_bal + ω_s J_safe (Eq. mission_cost) of one UAV group: tour length L, length O inside
+    obstacles, n targets (the workload W = L + v·service·n)."""
+    W = L + service_m * n
+    return w_dist * L + w_bal * W * W / l_ref + w_safe * O
+
+
+@njit(cache=True)
+def _group_costs(L, O, n, service_m, w_dist, w_bal, l_ref, w_safe):
+    out = np.empty(L.size)
+    Lf, Of, nf = L.ravel(), O.ravel(), n.ravel()
+    for i in range(L.size):
+        out[i] = _group_cost(Lf[i], Of[i], nf[i], service_m, w_dist, w_bal, l_ref, w_safe)
+    return out.reshape(L.shape)
+
+
+@njit(cache=True)
+def _group_row(mask, cost, wmasks, c_hat, log_p, tau, kappa, beta, a):
+    """One UAV group (letter mask, cost) against a context's mission words: J = d_J + κ max(0, c − ĉ)/ĉ per word
+    (a[0] = ∅, J = τ; ``a`` is scratch of k + 1) scored by :func:`~pipeline.inference.belief.score_row` ->
+    (Δ, surprise, MAP column, MAP mass, novelty mass, min J)."""
+    a[0] = -beta * tau
+    lo = tau
+    for j in range(wmasks.shape[0]):
+        u = _popcount64(mask | wmasks[j])
+        d = 0.0 if u == 0 else 1.0 - _popcount64(mask & wmasks[j]) / u
+        ex = cost - c_hat[j]
+        J = d + (kappa * ex / c_hat[j] if ex > 0 else 0.0)
+        if J < lo:
+            lo = J
+        a[j + 1] = -beta * J
+    delta, surpr, mapi, mapm, novel = score_row(a, log_p)
+    return delta, surpr, mapi, mapm, novel, lo
+
+
+@njit(cache=True)
 def _mission_rows(masks, cost, wmasks, c_hat, log_p, tau, kappa, beta):
-    """J(o, w, a_g) = d_J(σ(a_g), w) + κ max(0, c − ĉ_w)/ĉ_w per group row and context word (column 0 = ∅,
-    J = τ), scored by :func:`pipeline.inference.belief.score_row`; returns the Belief arrays and min J. Rows of
-    equal (mask, cost) are scored once (at N = 50 a plan has ~660 groups, ~270 distinct; a new target's fleet rows
-    differ from each other in one UAV)."""
-    n, k = masks.shape[0], wmasks.shape[0]
+    """:func:`_group_row` of every group row (letter masks, costs) -> the Belief arrays and min J. Rows of equal
+    (mask, cost) are scored once (at N = 50 a plan has ~660 groups, ~270 distinct)."""
+    n = masks.shape[0]
     keys = np.empty((n, 2), np.uint64)
     keys[:, 0] = masks
     keys[:, 1] = cost.view(np.uint64)
@@ -235,25 +270,15 @@ def _mission_rows(masks, cost, wmasks, c_hat, log_p, tau, kappa, beta):
     mapm = np.empty(n)
     novel = np.empty(n)
     jmin = np.empty(n)
-    a = np.empty(k + 1)
+    a = np.empty(wmasks.shape[0] + 1)
     for i in range(n):
         r = rep[i]
         if r != i:
             delta[i], surpr[i], mapi[i], mapm[i], novel[i], jmin[i] = (delta[r], surpr[r], mapi[r], mapm[r],
                                                                        novel[r], jmin[r])
             continue
-        a[0] = -beta * tau
-        lo = tau
-        for j in range(k):
-            u = _popcount64(masks[i] | wmasks[j])
-            d = 0.0 if u == 0 else 1.0 - _popcount64(masks[i] & wmasks[j]) / u
-            ex = cost[i] - c_hat[j]
-            J = d + (kappa * ex / c_hat[j] if ex > 0 else 0.0)
-            if J < lo:
-                lo = J
-            a[j + 1] = -beta * J
-        delta[i], surpr[i], mapi[i], mapm[i], novel[i] = score_row(a, log_p)
-        jmin[i] = lo
+        delta[i], surpr[i], mapi[i], mapm[i], novel[i], jmin[i] = _group_row(masks[i], cost[i], wmasks, c_hat,
+                                                                             log_p, tau, kappa, beta, a)
     return delta, surpr, mapi, mapm, novel, jmin
 
 
@@ -383,6 +408,97 @@ def fleet_insertions(D, O, routes, lens, visited, new, w_safe, masks, bit):
     return cand, insert_at, fly, len_after, in_after, count_after, masks_after
 
 
+@njit(cache=True)
+def _insertion_beliefs(D, O, routes, lens, visited, new, masks, bit, gc, ctx_fly, ctx_new, q_values, q_log_p, tau,
+                       kappa, beta, kappa_plan, w_launch):
+    """The mission level of a new target in one pass: :func:`fleet_insertions`, every candidate fleet's groups
+    scored against the context of its swarm size (``ctx_fly``: the flying UAVs' count, ``ctx_new``: one more; each
+    (mask words, ĉ, log p)), the swarm-size belief and Δ = Δ_Q + mean of the groups' Δ — the same arithmetic, in
+    the same order, as :func:`score_allocations` (numpy's row sums by :func:`pipeline.reduce.np_sum`). A fleet row
+    differs from the unchanged fleet in the candidate's group only, so each unchanged group is scored once per
+    context. ``gc``: the group-cost weights (service_m, ω_d, ω_b, l_ref, ω_s). Returns per fleet UAV (unused UAVs
+    share the first unused one's values): swarm size, Δ, surprise, mission cost, insertion index."""
+    service_m, w_dist, w_bal, l_ref, w_safe = gc
+    cand, insert_at, fly, len_after, in_after, count_after, masks_after = fleet_insertions(
+        D, O, routes, lens, visited, new, w_safe, masks, bit)
+    n_cand, n_fleet = fly.shape
+    q_fleet = np.empty(n_fleet, np.int64)
+    delta = np.empty(n_fleet)
+    surpr = np.empty(n_fleet)
+    cost = np.empty(n_fleet)
+    if n_cand == 0:
+        return q_fleet, delta, surpr, cost, insert_at
+    a_fly = np.empty(ctx_fly[0].shape[0] + 1)
+    a_new = np.empty(ctx_new[0].shape[0] + 1)
+    # every group of the unchanged fleet, scored under both contexts: read from a candidate row that leaves it
+    # unchanged (the unused candidate's, else the first other flying UAV's)
+    base = np.zeros((2, 2, n_fleet))
+    base_cost = np.zeros(n_fleet)
+    has_unused = lens[cand[n_cand - 1]] == 0
+    for p in range(n_fleet):
+        if lens[p] > 0:
+            j = n_cand - 1 if has_unused else (1 if cand[0] == p and n_cand > 1 else 0)
+            c = _group_cost(len_after[j, p], in_after[j, p], count_after[j, p], service_m, w_dist, w_bal, l_ref,
+                            w_safe)
+            base_cost[p] = c
+            r = _group_row(masks_after[j, p], c, ctx_fly[0], ctx_fly[1], ctx_fly[2], tau, kappa, beta, a_fly)
+            base[0, 0, p], base[0, 1, p] = r[0], r[1]
+            if has_unused:
+                r = _group_row(masks_after[j, p], c, ctx_new[0], ctx_new[1], ctx_new[2], tau, kappa, beta, a_new)
+                base[1, 0, p], base[1, 1, p] = r[0], r[1]
+    qs = np.empty(n_cand, np.int64)
+    cost_m = np.empty(n_cand)
+    d_mean = np.empty(n_cand)
+    s_mean = np.empty(n_cand)
+    row_c = np.empty(n_fleet)
+    row_d = np.empty(n_fleet)
+    row_s = np.empty(n_fleet)
+    for j in range(n_cand):
+        q = cand[j]
+        k = 0 if lens[q] > 0 else 1
+        n_q = 0
+        for p in range(n_fleet):
+            if fly[j, p]:
+                n_q += 1
+                row_c[p], row_d[p], row_s[p] = base_cost[p], base[k, 0, p], base[k, 1, p]
+            else:
+                row_c[p], row_d[p], row_s[p] = 0.0, 0.0, 0.0
+        c = _group_cost(len_after[j, q], in_after[j, q], count_after[j, q], service_m, w_dist, w_bal, l_ref, w_safe)
+        ctx = ctx_fly if k == 0 else ctx_new
+        r = _group_row(masks_after[j, q], c, ctx[0], ctx[1], ctx[2], tau, kappa, beta, a_fly if k == 0 else a_new)
+        row_c[q], row_d[q], row_s[q] = c, r[0], r[1]
+        qs[j] = n_q
+        cost_m[j] = np_sum(row_c) + w_launch * n_q
+        d_mean[j] = np_sum(row_d) / n_q
+        s_mean[j] = np_sum(row_s) / n_q
+    lo = cost_m.min()
+    a = np.empty(q_values.shape[0] + 1)
+    bq_d = np.empty(n_cand)
+    bq_s = np.empty(n_cand)
+    for j in range(n_cand):
+        e = ((cost_m[j] - lo) / lo if lo > 0 else 0.0)
+        a[0] = -beta * tau
+        for t in range(q_values.shape[0]):
+            J = np.abs(float(qs[j]) - q_values[t])
+            if kappa_plan > 0:
+                J = J + kappa_plan * e
+            a[t + 1] = -beta * J
+        bq_d[j], bq_s[j], _, _, _ = score_row(a, q_log_p)
+    for q in range(n_fleet):
+        j = n_cand - 1
+        if lens[q] > 0:
+            for i in range(n_cand):
+                if cand[i] == q:
+                    j = i
+        else:
+            insert_at[q] = 0
+        q_fleet[q] = qs[j]
+        delta[q] = bq_d[j] + d_mean[j]
+        surpr[q] = bq_s[j] + s_mean[j]
+        cost[q] = cost_m[j]
+    return q_fleet, delta, surpr, cost, insert_at
+
+
 def _wrap(a):
     return np.arctan2(np.sin(a), np.cos(a))
 
@@ -506,8 +622,12 @@ class MissionScorer:
         self.lex, self.scene, self.cfg = lex, scene, config
         inst = scene.instance
         self.service_m = config.service_s * inst.cruise_speed
-        self._ctx: dict[tuple, tuple[Support, np.ndarray, np.ndarray]] = {} if contexts is None else contexts
-        self._q = lex.support("nbucket", "q_used", lex.wm.symbol_id("nbucket", scene.n))
+        self._ctx: dict[tuple, tuple] = {} if contexts is None else contexts
+        key = ("q_used", scene.n)
+        if key not in self._ctx:
+            sup = lex.support("nbucket", "q_used", lex.wm.symbol_id("nbucket", scene.n))
+            self._ctx[key] = (sup, np.ascontiguousarray(lex.q_values[sup.ids], dtype=np.float64))
+        self._q, self._q_values = self._ctx[key]
 
     @functools.cached_property
     def C(self) -> np.ndarray:
@@ -515,7 +635,12 @@ class MissionScorer:
         return self.scene.D + self.cfg.w_safe * self.scene.O
 
     def context(self, q: int) -> int:
-        return self.lex.wm.symbol_id("context", context_key(self.scene.n, q))
+        """World-model id of the context (N bucket, Q = ``q``) of this scene (cached with the context arrays)."""
+        key = ("context", self.scene.n, int(q))
+        hit = self._ctx.get(key)
+        if hit is None:
+            hit = self._ctx[key] = self.lex.wm.symbol_id("context", context_key(self.scene.n, q))
+        return hit
 
     def _context_arrays(self, ctx: int):
         key = (ctx, self.scene.n, self.service_m)
@@ -530,10 +655,14 @@ class MissionScorer:
             self._ctx[key] = hit
         return hit
 
+    @property
+    def _weights(self) -> tuple[float, float, float, float, float]:
+        c = self.cfg
+        return float(self.service_m), float(c.w_dist), float(c.w_bal), float(c.l_ref), float(c.w_safe)
+
     def group_cost(self, L: np.ndarray, O: np.ndarray, n: np.ndarray) -> np.ndarray:
-        """c = ω_d J_dist + ω_b J_bal + ω_s J_safe (Eq. mission_cost) per UAV group."""
-        W = L + self.service_m * n
-        return self.cfg.w_dist * L + self.cfg.w_bal * W * W / self.cfg.l_ref + self.cfg.w_safe * O
+        """c = ω_d J_dist + ω_b J_bal + ω_s J_safe (Eq. mission_cost) per UAV group (:func:`_group_cost`)."""
+        return _group_costs(*(np.asarray(v, dtype=np.float64) for v in (L, O, n)), *self._weights)
 
     def beliefs(self, ctx: int, masks: np.ndarray, cost: np.ndarray) -> tuple[Belief, np.ndarray, Support]:
         """Belief of every UAV group (rows: letter mask, cost) over the context's mission words ->
@@ -543,6 +672,21 @@ class MissionScorer:
                             wmasks, c_hat, sup.log_p, self.cfg.tau, self.cfg.kappa, self.cfg.beta)
         return Belief(*out[:5]), out[5], sup
 
+    def insertions(self, routes: np.ndarray, lens: np.ndarray, visited: np.ndarray, masks: np.ndarray,
+                   bit: np.uint64) -> tuple[np.ndarray, ...]:
+        """The mission level of a new target (the scene's last node) for a fleet flying padded ``routes`` (lengths
+        ``lens``, ``visited`` targets each, word bitmasks ``masks``): "UAV q takes it" for every UAV, each at its
+        cheapest insertion (:func:`_insertion_beliefs`). Returns per UAV: swarm size, Δ, surprise, cost, insertion
+        index."""
+        n_fly = int(np.count_nonzero(lens))
+        c = self.cfg
+        ctx_fly = self._context_arrays(self.context(max(n_fly, 1)))
+        ctx_new = self._context_arrays(self.context(n_fly + 1)) if n_fly < len(lens) else ctx_fly
+        return _insertion_beliefs(self.scene.D, self.scene.O, routes, lens, visited, self.scene.n, masks, bit,
+                                  self._weights, ctx_fly[1:] + (ctx_fly[0].log_p,),
+                                  ctx_new[1:] + (ctx_new[0].log_p,), self._q_values, self._q.log_p, float(c.tau),
+                                  float(c.kappa), float(c.beta), float(c.kappa_plan), float(c.w_launch))
+
     def swarm_belief(self, qs: np.ndarray, cost: np.ndarray | None = None):
         """Belief over the swarm sizes of the N bucket of every candidate: J(a, q) = |Q_a − q| + κ_plan · e(a)
         with e(a) = (C(a) − min C) / min C the relative excess of the candidate's mission cost (Eq. mission_cost,
@@ -551,7 +695,7 @@ class MissionScorer:
         sup = self._q
         J = np.empty((len(qs), len(sup.ids) + 1))
         J[:, 0] = self.cfg.tau
-        J[:, 1:] = np.abs(np.asarray(qs, dtype=float)[:, None] - self.lex.q_values[sup.ids][None, :])
+        J[:, 1:] = np.abs(np.asarray(qs, dtype=float)[:, None] - self._q_values[None, :])
         if cost is not None and self.cfg.kappa_plan > 0:
             c = np.asarray(cost, dtype=float)
             lo = float(c.min())

@@ -25,7 +25,6 @@ from pipeline.inference.config import PlannerConfig
 from pipeline.inference.lexicon import Lexicon
 from pipeline.inference.mission import (
     MissionScorer,
-    fleet_insertions,
     mission_candidates,
     q_candidates,
     score_allocations,
@@ -33,7 +32,7 @@ from pipeline.inference.mission import (
 from pipeline.inference.motion import MotionLevel
 from pipeline.inference.route import RouteScorer, choose_route
 from pipeline.inference.scene import Scene, letter_centres
-from pipeline.inference.tours import insertions, pad
+from pipeline.inference.tours import pad
 from pipeline.scenarios import MissionInstance
 from pipeline.worldmodel import WorldModel
 
@@ -116,11 +115,12 @@ class Planner:
         return [o.tolist() for o in out], rids, rwords, tables, ds, ss
 
     def _decision(self, instance, scene, routes, masks, mids, route_ids, rwords, context, mrec, rrec, t0,
-                  motion: LevelRecord | None = None) -> PlanDecision:
+                  motion: LevelRecord | None = None, words: list[str] | None = None) -> PlanDecision:
         n_fleet = instance.n_uavs
         rid = np.zeros(n_fleet, dtype=np.int64)
         rid[: len(route_ids)] = route_ids
-        words = [self.lex.mission_word(int(masks[q])) if routes[q] else "" for q in range(n_fleet)]
+        if words is None:
+            words = [self.lex.mission_word(int(masks[q])) if routes[q] else "" for q in range(n_fleet)]
         rw = list(rwords) + [""] * (n_fleet - len(rwords))
         records = {"mission": mrec, "route": rrec}
         d = PlanDecision(routes=routes, records=records, delta=Delta(mission=mrec.delta, route=rrec.delta),
@@ -150,23 +150,25 @@ class Planner:
         scene = decision.scene.with_target(inst2, self.lex.grid)
         n_fleet = len(decision.routes)
         visited = [0] * n_fleet if visited is None else list(visited)
-        routes = [np.asarray(r, dtype=np.int64) for r in decision.routes]
-        padded = pad(routes) if n_fleet else (np.zeros((0, 1), np.int64), np.zeros(0, np.int64))
+        padded = pad(decision.routes)
         ms = MissionScorer(self.lex, scene, self.config.mission, self._contexts)
         u, swarm_size, mrec = self._insert_mission(decision, scene, ms, padded, visited)
         masks = decision.masks.copy()
         masks[u] |= self._letter_bit(scene)
         mids = decision.mission_ids.copy()
         mids[u] = self.lex.mission_id(int(masks[u]))
-        order, rword, rrec = self._insert_route(scene, routes, padded, u, int(mids[u]), int(masks[u]), visited[u])
-        new_routes = [r.tolist() for r in routes]
+        order, rword, rrec = self._insert_route(scene, np.asarray(decision.routes[u], dtype=np.int64), padded, u,
+                                                int(mids[u]), int(masks[u]), visited[u])
+        new_routes = [list(r) for r in decision.routes]
         new_routes[u] = order.tolist()
         rids = decision.route_ids.copy()
         rids[u] = self.wm.symbol_id("route", rword)
         rwords = list(decision.route_words)
         rwords[u] = rword
+        words = list(decision.mission_words)
+        words[u] = self.lex.mission_word(int(masks[u]))
         return self._decision(inst2, scene, new_routes, masks, mids, rids, rwords, ms.context(swarm_size), mrec,
-                              rrec, t0, motion=decision.records["motion"])
+                              rrec, t0, motion=decision.records["motion"], words=words)
 
     @staticmethod
     def _letter_bit(scene: Scene) -> np.uint64:
@@ -182,33 +184,9 @@ class Planner:
         R, lens = padded
         n_fleet = len(lens)
         bit = self._letter_bit(scene)
-        cand, insert_at, fly, len_after, in_after, count_after, masks_after = fleet_insertions(
-            scene.D, scene.O, R, lens, np.asarray(visited, dtype=np.int64), scene.n, float(cfg.mission.w_safe),
-            decision.masks, bit)
-        n_cand = len(cand)
-        r = np.arange(n_cand)
-        unused = np.flatnonzero(lens == 0)
-        cost_g = np.where(fly, ms.group_cost(len_after, in_after, count_after), 0.0)
-        qs = fly.sum(axis=1)
-        d_g = np.zeros((n_cand, n_fleet))
-        s_g = np.zeros((n_cand, n_fleet))
-        for qv in sorted(set(qs.tolist())):
-            sel = fly & (qs == qv)[:, None]
-            b, _, _ = ms.beliefs(ms.context(int(qv)), masks_after[sel], cost_g[sel])
-            d_g[sel], s_g[sel] = b.delta, b.surprise
-        cost_m = cost_g.sum(axis=1) + cfg.mission.w_launch * qs
-        bq = ms.swarm_belief(qs, cost_m)
-        # expand to the whole fleet (every unused UAV gets the unused candidate's scores)
-        row = np.zeros(n_fleet, dtype=np.int64)
-        row[cand] = r
-        if len(unused):
-            row[unused] = n_cand - 1
-            insert_at[unused] = 0
-        qsz = qs[row]
-        delta = (bq.delta + d_g.sum(axis=1) / qs)[row]
-        surpr = (bq.surprise + s_g.sum(axis=1) / qs)[row]
+        qsz, delta, surpr, cost, insert_at = ms.insertions(R, lens, np.asarray(visited, dtype=np.int64),
+                                                           decision.masks, bit)
         sc = delta + surpr if cfg.rule == "free_energy" else delta
-        cost = cost_m[row]
         u = select(sc, cost, cfg.mission.delta_tie)
         old_masks = decision.masks.copy()
         table = {"candidate": np.arange(n_fleet, dtype=np.int32), "uav_id": np.arange(n_fleet, dtype=np.int32),
@@ -217,20 +195,15 @@ class Planner:
                  "cost": cost, "insert_at": insert_at.astype(np.int32), "selected": np.arange(n_fleet) == u}
         return u, int(qsz[u]), LevelRecord("mission", table, float(delta[u]), float(surpr[u]))
 
-    def _insert_route(self, scene: Scene, routes: list[np.ndarray], padded: tuple[np.ndarray, np.ndarray], u: int,
+    def _insert_route(self, scene: Scene, route: np.ndarray, padded: tuple[np.ndarray, np.ndarray], u: int,
                       mission_id: int, mask: int, n_visited: int) -> tuple[np.ndarray, str, LevelRecord]:
-        """Route level of a new target: every insertion index of UAV u's remaining route; returns (the chosen
+        """Route level of a new target: every insertion index of UAV u's remaining ``route``; returns (the chosen
         order, its route word, the level's record)."""
         cfg = self.config
         rsc = RouteScorer(self.lex, scene, cfg.route, self._route_supports)
-        sup, c_hat = rsc.support(mission_id, mask)
-        lo = min(n_visited, len(routes[u]))
-        idx = np.arange(lo, len(routes[u]) + 1)
-        orders = insertions(routes[u], scene.n, lo)
-        keep = np.arange(len(routes)) != u
-        costs = rsc.costs(orders, (padded[0][keep], padded[1][keep]))        # against the other UAVs' routes
-        syms = rsc.symbols(orders)
-        b, J = rsc.beliefs(sup, c_hat, syms, costs)
+        lo = min(n_visited, len(route))
+        idx = np.arange(lo, len(route) + 1)
+        orders, costs, syms, b, J = rsc.insertions(rsc.support(mission_id, mask), route, lo, *padded, skip=u)
         rs = b.delta + b.surprise if cfg.rule == "free_energy" else b.delta
         i = select(rs, costs, cfg.route.delta_tie)
         table = {"uav_id": np.full(len(idx), u, dtype=np.int32), "candidate": np.arange(len(idx), dtype=np.int32),

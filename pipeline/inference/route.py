@@ -18,6 +18,7 @@ itself and with the other UAVs' routes (L counts the length inside obstacles inf
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,9 +29,18 @@ from pipeline.inference.config import RouteLevelConfig
 from pipeline.inference.lexicon import Lexicon, Support, edit_distance_matrix
 from pipeline.inference.mission import first_equal_rows
 from pipeline.inference.scene import Scene
-from pipeline.inference.tours import nn_order, pad, route_costs, route_symbols, two_opt, word_orders
+from pipeline.inference.tours import (
+    insertion_costs,
+    insertions,
+    nn_order,
+    pad,
+    route_costs,
+    route_symbols,
+    two_opt,
+    word_orders,
+)
 
-__all__ = ["RouteResult", "RouteScorer", "route_candidates", "choose_route"]
+__all__ = ["RouteResult", "RouteScorer", "WordSupport", "route_candidates", "choose_route"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,17 +57,32 @@ class RouteResult:
     polished: bool
 
 
+@dataclass(frozen=True, eq=False)
+class WordSupport:
+    """The route words a UAV's mission word admits (its T_Msn→Rte row, after back-off) with what scoring reads."""
+
+    support: Support
+    c_hat: np.ndarray        # (k,) typical cost ω_L length + ω_T turn of each word
+    seq: np.ndarray          # (k, w) its letter sequences (padded), lengths and sense codes
+    len: np.ndarray
+    sense: np.ndarray
+
+
 class RouteScorer:
     """Costs, route words and beliefs of candidate orders on one scene. ``supports``: a dict kept across scorers
     of one planner (the route words under a mission word and their typical costs depend on the world model and
     the config only)."""
 
     def __init__(self, lex: Lexicon, scene: Scene, config: RouteLevelConfig,
-                 supports: dict[int, tuple[Support, np.ndarray]] | None = None):
+                 supports: dict[int, WordSupport] | None = None):
         self.lex, self.scene, self.cfg = lex, scene, config
         self.eps = lex.wm.config.rotation_eps
-        self.C = scene.leg_cost(config.w_obs)
         self._sup = {} if supports is None else supports
+
+    @functools.cached_property
+    def C(self) -> np.ndarray:
+        """The obstacle-aware leg cost D + w_obs · O the orders are measured on."""
+        return self.scene.leg_cost(self.cfg.w_obs)
 
     def symbols(self, orders) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Route words of orders (a list, or padded rows of equal length): padded letter sequences, lengths,
@@ -72,21 +97,22 @@ class RouteScorer:
         if isinstance(others, tuple):
             oth, on = others
         else:
-            oth, on = pad(others) if others else (np.zeros((0, 1), np.int64), np.zeros(0, np.int64))
+            oth, on = pad(others)
         c = self.cfg
         return route_costs(self.C, self.scene.xy, o, n, oth, on, c.w_len, c.w_turn, c.w_cross)
 
     def word(self, seq: np.ndarray, n: int, sense: int) -> str:
         return self.lex.route_word(seq[:n], sense)
 
-    def support(self, mission_id: int, mask: int) -> tuple[Support, np.ndarray]:
+    def support(self, mission_id: int, mask: int) -> WordSupport:
         key = mission_id or -int(mask) - 1        # an unseen word backs off by its own letters
         hit = self._sup.get(key)
         if hit is None:
             sup = self.lex.support("mission", "route", mission_id) if mission_id else self._backoff(mask)
             c_hat = (self.cfg.w_len * self.lex.stat("route", "length")[sup.ids]
                      + self.cfg.w_turn * self.lex.stat("route", "turn")[sup.ids])
-            hit = (sup, c_hat)
+            lex = self.lex
+            hit = WordSupport(sup, c_hat, lex.route_seq[sup.ids], lex.route_len[sup.ids], lex.route_sense[sup.ids])
             self._sup[key] = hit
         return hit
 
@@ -95,15 +121,28 @@ class RouteScorer:
         sup = self.lex.support("mission", "route", near)
         return Support(parent=sup.parent, requested=0, ids=sup.ids, log_p=sup.log_p, n=sup.n)
 
-    def beliefs(self, sup: Support, c_hat: np.ndarray, syms: tuple, costs: np.ndarray) -> tuple[Belief, np.ndarray]:
+    def beliefs(self, ws: WordSupport, syms: tuple, costs: np.ndarray) -> tuple[Belief, np.ndarray]:
         """Beliefs of candidates with route words ``syms`` (from :meth:`symbols`) and costs (:func:`_route_beliefs`).
         Returns (belief, J)."""
         seq, slen, sense = syms
-        lex, cfg = self.lex, self.cfg
-        J, *b = _route_beliefs(seq, slen, sense, lex.route_seq[sup.ids], lex.route_len[sup.ids],
-                               lex.route_sense[sup.ids], np.ascontiguousarray(costs, dtype=np.float64), c_hat,
-                               sup.log_p, cfg.tau, cfg.kappa, cfg.beta, cfg.cost_reference == "instance")
+        cfg = self.cfg
+        J, *b = _route_beliefs(seq, slen, sense, ws.seq, ws.len, ws.sense,
+                               np.ascontiguousarray(costs, dtype=np.float64), ws.c_hat, ws.support.log_p, cfg.tau,
+                               cfg.kappa, cfg.beta, cfg.cost_reference == "instance")
         return Belief(*b), J
+
+    def insertions(self, ws: WordSupport, route: np.ndarray, lo: int, others: np.ndarray, olens: np.ndarray,
+                   skip: int) -> tuple:
+        """The route level of a new target (the scene's last node) in one kernel (:func:`_insertion_beliefs`):
+        every order of ``route`` with it inserted at index lo..len, scored against ``ws``; ``others``: the fleet's
+        padded routes (lengths ``olens``) of which row ``skip`` is this UAV's. Returns (orders, costs, symbols,
+        belief, J)."""
+        cfg, sc = self.cfg, self.scene
+        orders, costs, seq, slen, sense, J, *b = _insertion_beliefs(
+            route, sc.n, lo, sc.D, sc.O, float(cfg.w_obs), sc.xy, sc.letters, others, olens, skip, float(cfg.w_len),
+            float(cfg.w_turn), float(cfg.w_cross), float(self.eps), ws.seq, ws.len, ws.sense, ws.c_hat,
+            ws.support.log_p, float(cfg.tau), float(cfg.kappa), float(cfg.beta), cfg.cost_reference == "instance")
+        return orders, costs, (seq, slen, sense), Belief(*b), J
 
 
 @njit(cache=True)
@@ -143,6 +182,21 @@ def _route_beliefs(seq, slen, sense, wseq, wlen, wsense, costs, c_hat, log_p, ta
                 J[i, j + 1] = du[row, j] + kappa * max(0.0, costs[i] - ch) / ch
     delta, surpr, mapi, mapm, novel = _score_rows(J, log_p, beta)
     return J, delta, surpr, mapi, mapm, novel
+
+
+@njit(cache=True)
+def _insertion_beliefs(route, node, lo, D, O, w_obs, xy, letters, others, olens, skip, w_len, w_turn, w_cross, eps,
+                       wseq, wlen, wsense, c_hat, log_p, tau, kappa, beta, instance):
+    """:func:`~pipeline.inference.tours.insertions` → their costs (:func:`~pipeline.inference.tours.insertion_costs`
+    on C = D + w_obs·O, against every route of ``others`` but row ``skip``: :meth:`RouteScorer.costs`' values) →
+    :func:`~pipeline.inference.tours.route_symbols` → :func:`_route_beliefs`, in one call."""
+    orders = insertions(route, node, lo)
+    lens = np.full(orders.shape[0], orders.shape[1], np.int64)
+    costs = insertion_costs(D + w_obs * O, xy, route, node, lo, others, olens, skip, w_len, w_turn, w_cross)
+    seq, slen, sense = route_symbols(letters, xy, orders, lens, eps)
+    J, delta, surpr, mapi, mapm, novel = _route_beliefs(seq, slen, sense, wseq, wlen, wsense, costs, c_hat, log_p, tau,
+                                                        kappa, beta, instance)
+    return orders, costs, seq, slen, sense, J, delta, surpr, mapi, mapm, novel
 
 
 @njit(cache=True)
@@ -227,13 +281,13 @@ def choose_route(scorer: RouteScorer, group: np.ndarray, mission_id: int, mask: 
     the others (the instance scale of ĉ recomputed over all of them) and the rule applied again: the polished
     order is flown only if the rule prefers it, so what is flown is always what the rule chose."""
     cfg = scorer.cfg
-    sup, c_hat = scorer.support(mission_id, mask)
-    orders, sources = route_candidates(scorer.lex, scorer.scene, group, sup, cfg, centres)
+    ws = scorer.support(mission_id, mask)
+    orders, sources = route_candidates(scorer.lex, scorer.scene, group, ws.support, cfg, centres)
 
     def decide(orders):
         costs = scorer.costs(orders, others)
         syms = scorer.symbols(orders)
-        b, J = scorer.beliefs(sup, c_hat, syms, costs)
+        b, J = scorer.beliefs(ws, syms, costs)
         sc = b.delta + b.surprise if rule == "free_energy" else b.delta
         return costs, syms, b, J, sc, select(sc, costs, cfg.delta_tie)
 
@@ -254,5 +308,5 @@ def choose_route(scorer: RouteScorer, group: np.ndarray, mission_id: int, mask: 
         "q_novel": b.novel_mass, "selected": np.arange(n) == i}
     word = scorer.word(seq[i], slen[i], sense[i])
     return RouteResult(orders[i], word, scorer.lex.wm.symbol_id("route", word), float(b.delta[i]),
-                       float(b.surprise[i]), float(sc[i]), float(costs[i]), sup.parent, table,
+                       float(b.surprise[i]), float(sc[i]), float(costs[i]), ws.support.parent, table,
                        sources[i].startswith("polish"))

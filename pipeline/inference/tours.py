@@ -6,6 +6,8 @@ and ``xy`` the (N+1, 2) node coordinates.
 """
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from numba import njit
 
@@ -71,14 +73,18 @@ def turn_total(xy, route):
     s = 0.0
     for k in range(n):
         a = 0 if k == 0 else route[k - 1]
-        b = route[k]
         c = 0 if k == n - 1 else route[k + 1]
-        h1 = np.arctan2(xy[b, 1] - xy[a, 1], xy[b, 0] - xy[a, 0])
-        h2 = np.arctan2(xy[c, 1] - xy[b, 1], xy[c, 0] - xy[b, 0])
-        d = h2 - h1
-        d = np.arctan2(np.sin(d), np.cos(d))
-        s += abs(d)
+        s += _heading_change(xy, a, route[k], c)
     return s
+
+
+@njit(cache=True)
+def _heading_change(xy, a, b, c):
+    """|heading change| at b between legs a -> b and b -> c, wrapped to [0, π]."""
+    h1 = np.arctan2(xy[b, 1] - xy[a, 1], xy[b, 0] - xy[a, 0])
+    h2 = np.arctan2(xy[c, 1] - xy[b, 1], xy[c, 0] - xy[b, 0])
+    d = h2 - h1
+    return abs(np.arctan2(np.sin(d), np.cos(d)))
 
 
 @njit(cache=True)
@@ -317,13 +323,111 @@ def route_costs(C, xy, orders, lens, others, olens, w_len, w_turn, w_cross):
     return out
 
 
+@njit(cache=True)
+def _cross(xy, a, b, c, d):
+    return segments_cross(xy[a, 0], xy[a, 1], xy[b, 0], xy[b, 1], xy[c, 0], xy[c, 1], xy[d, 0], xy[d, 1])
+
+
+@njit(cache=True)
+def insertion_costs(C, xy, route, node, lo, others, olens, skip, w_len, w_turn, w_cross):
+    """:func:`route_costs` of every order of :func:`insertions` (``route`` with ``node`` at index lo..len) against
+    the routes of ``others`` but row ``skip``, bit for bit, without recounting what an insertion leaves unchanged:
+    inserting at index i replaces leg i of the closed tour by two legs, so the crossing counts (integers) are the
+    route's own minus leg i's plus the two new legs', and the turn sum adds the same per-target terms in the same
+    order with three of them new. Tour lengths are summed directly (as :func:`tour_length`)."""
+    n = route.shape[0]
+    m = n + 1                                   # legs of the closed tour depot -> route -> depot
+    p = np.zeros(n + 2, np.int64)
+    p[1:n + 1] = route
+    # crossings of every leg of the route with its non-adjacent legs (as self_crossings pairs them) and with others
+    own = np.zeros(m, np.int64)
+    self_total = 0
+    for i in range(m):
+        for j in range(i + 2, m):
+            if i == 0 and j == m - 1:
+                continue
+            if _cross(xy, p[i], p[i + 1], p[j], p[j + 1]):
+                own[i] += 1
+                own[j] += 1
+                self_total += 1
+    oth = np.zeros(m, np.int64)
+    oth_total = 0
+    for r in range(others.shape[0]):
+        if r == skip or olens[r] <= 0:
+            continue
+        nb = olens[r]
+        for i in range(m):
+            for j in range(nb + 1):
+                w = 0 if j == 0 else others[r, j - 1]
+                z = 0 if j == nb else others[r, j]
+                if _cross(xy, p[i], p[i + 1], w, z):
+                    oth[i] += 1
+                    oth_total += 1
+    turn = np.empty(n)                          # the route's per-target heading changes
+    for k in range(n):
+        turn[k] = _heading_change(xy, p[k], p[k + 1], p[k + 2])
+    k_cand = n + 1 - lo
+    out = np.empty(k_cand)
+    q = np.zeros(n + 3, np.int64)
+    for r_i in range(k_cand):
+        i = lo + r_i                            # node between p[i] and p[i + 1]: leg i -> (p[i], node), (node, p[i+1])
+        q[: i + 1] = p[: i + 1]
+        q[i + 1] = node
+        q[i + 2: n + 3] = p[i + 1: n + 2]
+        m2 = m + 1
+        cross = self_total - own[i]
+        for a in (i, i + 1):                    # the two new legs against every non-adjacent leg of the new tour
+            for j in range(m2):
+                if j == i or j == i + 1 or j == a - 1 or j == a + 1:
+                    continue
+                if (a == 0 and j == m2 - 1) or (j == 0 and a == m2 - 1):
+                    continue
+                if _cross(xy, q[a], q[a + 1], q[j], q[j + 1]):
+                    cross += 1
+        cross += oth_total - oth[i]
+        for r in range(others.shape[0]):
+            if r == skip or olens[r] <= 0:
+                continue
+            nb = olens[r]
+            for a in (i, i + 1):
+                for j in range(nb + 1):
+                    w = 0 if j == 0 else others[r, j - 1]
+                    z = 0 if j == nb else others[r, j]
+                    if _cross(xy, q[a], q[a + 1], w, z):
+                        cross += 1
+        s = 0.0                                 # turn_total of the new order: targets q[1..n+1]
+        for k in range(n + 1):
+            if k < i - 1:
+                t = turn[k]
+            elif k <= i + 1:
+                t = _heading_change(xy, q[k], q[k + 1], q[k + 2])
+            else:
+                t = turn[k - 1]
+            s += t
+        length = 0.0
+        for k in range(m2):
+            length += C[q[k], q[k + 1]]
+        out[r_i] = w_len * length + w_turn * s + w_cross * cross
+    return out
+
+
 def pad(rows, fill: int = -1) -> tuple[np.ndarray, np.ndarray]:
-    """Ragged int sequences -> (padded (n, max_len) int64 array, lengths)."""
-    lens = np.array([len(r) for r in rows], dtype=np.int64)
-    out = np.full((len(rows), max(1, int(lens.max()) if len(rows) else 1)), fill, dtype=np.int64)
-    for i, r in enumerate(rows):
-        out[i, : len(r)] = r
-    return out, lens
+    """Ragged int sequences (lists or arrays; none at all gives a (0, 1) array) -> (padded (n, max_len) int64 array,
+    lengths)."""
+    lens = np.fromiter(map(len, rows), np.int64, len(rows))
+    flat = np.fromiter(itertools.chain.from_iterable(rows), np.int64, int(lens.sum()))
+    return _scatter(flat, lens, max(1, int(lens.max())) if len(rows) else 1, fill), lens
+
+
+@njit(cache=True)
+def _scatter(flat, lens, width, fill):
+    out = np.full((lens.shape[0], width), fill, np.int64)
+    k = 0
+    for i in range(lens.shape[0]):
+        for j in range(lens[i]):
+            out[i, j] = flat[k]
+            k += 1
+    return out
 
 
 @njit(cache=True)

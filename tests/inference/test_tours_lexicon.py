@@ -147,3 +147,30 @@ def test_scene_extended_by_one_target_equals_a_rebuilt_scene(small_world, small_
         for k in ("D", "xy", "letters", "theta"):
             np.testing.assert_allclose(getattr(a, k), getattr(b, k), rtol=0, atol=1e-9, err_msg=k)
         np.testing.assert_array_equal(a.O, b.O)          # the same chord kernel, bit for bit
+        np.testing.assert_array_equal(a.letters, b.letters)
+        np.testing.assert_array_equal(a.circles, b.circles)
+
+
+def test_scene_extension_letter_and_angle_equal_the_grids_bit_for_bit(small_world, small_wm):
+    """The kernel's letter and angle of a new target are PolarGrid.letters / np.arctan2 of the point, bit for bit,
+    at points on the axes, on ring edges, on sector boundaries and at random."""
+    from pipeline.inference.scene import Scene
+
+    grid = small_wm.config.grid()
+    m = small_world[1][0]
+    scene = Scene.build(m, grid)
+    rng = np.random.default_rng(7)
+    edges = np.r_[grid.ring_edges[1:], grid.r_max]
+    bounds = np.arange(grid.k_theta) * 2 * np.pi / grid.k_theta
+    rel = np.vstack([rng.uniform(-700, 700, (300, 2)),
+                     np.column_stack([edges * np.cos(0.3), edges * np.sin(0.3)]),
+                     np.column_stack([100 * np.cos(bounds), 100 * np.sin(bounds)]),
+                     [[0.0, 0.0], [-5.0, 0.0], [-5.0, -0.0], [0.0, -5.0], [5.0, -1e-300], [0.0, 5.0]]])
+    for dx, dy in rel:
+        p = m.depot[:2] + (dx, dy)
+        inst2 = m.add_target((p[0], p[1]))
+        s2 = scene.with_target(inst2, grid)
+        xy = p - m.depot[:2]
+        assert s2.letters[-1] == grid.letters(xy[None, 0], xy[None, 1])[0], (dx, dy)
+        assert s2.theta[-1] == np.arctan2(xy[1], xy[0]), (dx, dy)
+        assert s2.xy[-1].tolist() == xy.tolist()
