@@ -6,6 +6,7 @@ stages:
     - pipeline/config.py
     - pipeline/errors.py
     - pipeline/io.py
+    - pipeline/kernel_cache.py
     - pipeline/params.py
     - pipeline/scenarios.py
     - pipeline/schemas.py
@@ -33,6 +34,7 @@ stages:
     - pipeline/expert
     - pipeline/geometry.py
     - pipeline/io.py
+    - pipeline/kernel_cache.py
     - pipeline/parallel.py
     - pipeline/params.py
     - pipeline/reports/common.py
@@ -59,6 +61,7 @@ stages:
     - pipeline/errors.py
     - pipeline/flightlogs
     - pipeline/io.py
+    - pipeline/kernel_cache.py
     - pipeline/params.py
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
@@ -80,6 +83,7 @@ stages:
     - pipeline/errors.py
     - pipeline/flightlogs
     - pipeline/io.py
+    - pipeline/kernel_cache.py
     - pipeline/params.py
     - pipeline/schemas.py
     - pipeline/stages/__init__.py
@@ -111,6 +115,7 @@ stages:
     - pipeline/expert
     - pipeline/geometry.py
     - pipeline/io.py
+    - pipeline/kernel_cache.py
     - pipeline/params.py
     - pipeline/reduce.py
     - pipeline/scenarios.py
@@ -148,6 +153,7 @@ stages:
     - pipeline/expert
     - pipeline/geometry.py
     - pipeline/io.py
+    - pipeline/kernel_cache.py
     - pipeline/params.py
     - pipeline/reduce.py
     - pipeline/scenarios.py
@@ -191,6 +197,7 @@ stages:
     - pipeline/expert
     - pipeline/geometry.py
     - pipeline/io.py
+    - pipeline/kernel_cache.py
     - pipeline/params.py
     - pipeline/reduce.py
     - pipeline/scenarios.py
@@ -219,6 +226,7 @@ stages:
     - pipeline/expert
     - pipeline/geometry.py
     - pipeline/io.py
+    - pipeline/kernel_cache.py
     - pipeline/params.py
     - pipeline/reduce.py
     - pipeline/scenarios.py
@@ -260,6 +268,7 @@ stages:
     - pipeline/config.py
     - pipeline/errors.py
     - pipeline/io.py
+    - pipeline/kernel_cache.py
     - pipeline/params.py
     - pipeline/reduce.py
     - pipeline/reports/common.py
@@ -302,6 +311,7 @@ stages:
     - pipeline/geometry.py
     - pipeline/inference
     - pipeline/io.py
+    - pipeline/kernel_cache.py
     - pipeline/params.py
     - pipeline/reduce.py
     - pipeline/scenarios.py
@@ -343,6 +353,7 @@ stages:
     - pipeline/geometry.py
     - pipeline/inference
     - pipeline/io.py
+    - pipeline/kernel_cache.py
     - pipeline/parallel.py
     - pipeline/params.py
     - pipeline/reduce.py
@@ -414,6 +425,7 @@ stages:
     - pipeline/geometry.py
     - pipeline/inference
     - pipeline/io.py
+    - pipeline/kernel_cache.py
     - pipeline/parallel.py
     - pipeline/params.py
     - pipeline/reduce.py
@@ -459,6 +471,7 @@ stages:
     - pipeline/expert
     - pipeline/geometry.py
     - pipeline/io.py
+    - pipeline/kernel_cache.py
     - pipeline/params.py
     - pipeline/reduce.py
     - pipeline/reports/common.py
@@ -505,6 +518,7 @@ stages:
     - pipeline/geometry.py
     - pipeline/inference
     - pipeline/io.py
+    - pipeline/kernel_cache.py
     - pipeline/params.py
     - pipeline/reduce.py
     - pipeline/reports/common.py
@@ -582,6 +596,7 @@ stages:
     - pipeline/geometry.py
     - pipeline/inference
     - pipeline/io.py
+    - pipeline/kernel_cache.py
     - pipeline/parallel.py
     - pipeline/params.py
     - pipeline/reduce.py

@@ -45,7 +45,7 @@ from pipeline.symbols.mission import context_key
 from pipeline.worldmodel import NOVELTY_ID
 
 __all__ = ["Allocation", "Allocations", "MissionResult", "mission_candidates", "score_allocations", "q_candidates",
-           "MissionScorer", "fleet_insertions", "first_equal_rows"]
+           "MissionScorer", "fleet_insertions", "first_equal_rows", "first_rows"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -143,6 +143,13 @@ def first_equal_rows(keys):
                 break
             k = (k + 1) & (size - 1)
     return rep
+
+
+def first_rows(A: np.ndarray) -> np.ndarray:
+    """Indices of the distinct rows of the int64 matrix ``A``, each at its first occurrence, in order."""
+    A = np.ascontiguousarray(A, dtype=np.int64)
+    rep = first_equal_rows(A.view(np.uint64))
+    return np.flatnonzero(rep == np.arange(len(A)))
 
 
 @njit(cache=True)
@@ -562,10 +569,12 @@ def mission_candidates(lex: Lexicon, scene: Scene, config: MissionLevelConfig, q
     centre_ang = np.arctan2(centres[:, 1], centres[:, 0])
     rows: list[np.ndarray] = []
     blocks: list[tuple[int, str, str]] = []
+    n_rows = [0]
 
     def add(block: np.ndarray, label: str, sep: str) -> None:
-        blocks.append((sum(len(r) for r in rows), label, sep))
+        blocks.append((n_rows[0], label, sep))
         rows.append(block)
+        n_rows[0] += len(block)
 
     for q in qs:
         ctx = wm.symbol_id("context", context_key(n, q))
@@ -591,10 +600,7 @@ def mission_candidates(lex: Lexicon, scene: Scene, config: MissionLevelConfig, q
     if not rows:
         return Allocations(np.zeros((0, n), np.int64), np.zeros(0, np.int64), ())
     A = _canon_rows(np.ascontiguousarray(np.vstack(rows).astype(np.int64)))
-    first: dict[bytes, int] = {}
-    for i, r in enumerate(A):
-        first.setdefault(r.tobytes(), i)
-    keep = np.fromiter(first.values(), dtype=np.int64, count=len(first))
+    keep = first_rows(A)
     return Allocations(A[keep], keep, tuple(blocks))
 
 

@@ -252,6 +252,7 @@ class MotionLevel:
         self.gain = np.where(ok, config.g_max * (rank - (self.K - n_ok)) / max(1, n_ok - 1), 0.0)
         self._repulsive = np.argsort(-self.gain, kind="stable")[:2]
         self._bigram = wm.counts("letter", "letter")
+        self._bigram_data = self._bigram.data.astype(np.float64)
         self._route_freq: dict[int, np.ndarray] = {}
         self._shares = None
         self._model_cache: dict[float, tuple] = {}
@@ -349,7 +350,7 @@ class MotionLevel:
         a, observed, cands, J, cost, delta, surpr, sc, i = _decide(
             x, X2, clear, sep, clear_now, sep_now, float(ctx.psi_dot), np.asarray(ctx.ref, dtype=np.float64), h,
             margin, par[R_DMIN], par[R_DMINOBS], cfg.buffer, cfg.w_track, cfg.w_obs, cfg.w_uav, c_hat, self.gain,
-            uatt, urep, self.proto0, self.scale, self.invalid, C.indptr, C.indices, C.data.astype(np.float64),
+            uatt, urep, self.proto0, self.scale, self.invalid, C.indptr, C.indices, self._bigram_data,
             self.lex.alpha, self.route_frequencies(int(ctx.route_id)), cfg.top_k, self._repulsive, cfg.tau,
             cfg.kappa, cfg.beta, self.rule == "free_energy", cfg.delta_tie)
         table = None
@@ -358,8 +359,8 @@ class MotionLevel:
             belief = functools.cache(lambda: score(J, self._log_prior_masked(observed, route_id), cfg.beta))
             table = {"uav_id": np.full(len(cands), ctx.uav, dtype=np.int32),
                      "candidate": np.arange(len(cands), dtype=np.int32),
-                     "word": lambda: [self.words[c] for c in cands], "speed": self.speed[cands],
-                     "gain": self.gain[cands], "J": np.min(J[:, 1:], axis=1), "delta": delta,
+                     "word": lambda: [self.words[c] for c in cands], "speed": lambda: self.speed[cands],
+                     "gain": lambda: self.gain[cands], "J": lambda: np.min(J[:, 1:], axis=1), "delta": delta,
                      "surprise": surpr, "score": sc, "cost": cost[cands], "q_map": lambda: belief().map_mass,
                      "q_novel": lambda: belief().novel_mass, "selected": np.arange(len(cands)) == i}
         return MotionChoice(a, self.words[a], U[a].copy(), float(self.speed[a]), float(self.gain[a]),

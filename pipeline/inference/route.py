@@ -19,6 +19,7 @@ itself and with the other UAVs' routes (L counts the length inside obstacles inf
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,7 +28,7 @@ from numba import njit
 from pipeline.inference.belief import Belief, _score_rows, select
 from pipeline.inference.config import RouteLevelConfig
 from pipeline.inference.lexicon import Lexicon, Support, edit_distance_matrix
-from pipeline.inference.mission import first_equal_rows
+from pipeline.inference.mission import first_equal_rows, first_rows
 from pipeline.inference.scene import Scene
 from pipeline.inference.tours import (
     insertion_costs,
@@ -250,9 +251,9 @@ _GENERIC = ("nn", "sweep:ccw", "sweep:cw")
 
 
 def route_candidates(lex: Lexicon, scene: Scene, group: np.ndarray, sup: Support, config: RouteLevelConfig,
-                     centres: np.ndarray) -> tuple[np.ndarray, list[str]]:
-    """Candidate orders of ``group`` (target ids) as rows, deduplicated (first occurrence kept), and their
-    sources."""
+                     centres: np.ndarray) -> tuple[np.ndarray, Callable[[int], str]]:
+    """Candidate orders of ``group`` (target ids) as rows, deduplicated (first occurrence kept), and the source of
+    candidate j as a function of j (names are formed only when a table or the flown choice reads them)."""
     group = np.asarray(group, dtype=np.int64)
     C = scene.leg_cost(config.w_obs)          # nearest-neighbour steps avoid obstacle-crossing legs
     rows = []
@@ -264,13 +265,13 @@ def route_candidates(lex: Lexicon, scene: Scene, group: np.ndarray, sup: Support
     if config.generic or not rows:
         rows.append(np.vstack([nn_order(C, group, 0), *_sweeps(scene, group)]))
     orders = np.vstack(rows)
-    first: dict[bytes, int] = {}
-    for i, o in enumerate(orders):
-        first.setdefault(o.tobytes(), i)
-    keep = list(first.values())
+    keep = first_rows(orders)
     n_word = 4 * len(top)
-    names = [f"word:{int(top[i // 4])}{_MODE_TAGS[i % 4]}" if i < n_word else _GENERIC[i - n_word] for i in keep]
-    return orders[keep], names
+
+    def source(j: int) -> str:
+        i = int(keep[j])
+        return f"word:{int(top[i // 4])}{_MODE_TAGS[i % 4]}" if i < n_word else _GENERIC[i - n_word]
+    return orders[keep], source
 
 
 def choose_route(scorer: RouteScorer, group: np.ndarray, mission_id: int, mask: int, others: list[np.ndarray],
@@ -282,7 +283,7 @@ def choose_route(scorer: RouteScorer, group: np.ndarray, mission_id: int, mask: 
     order is flown only if the rule prefers it, so what is flown is always what the rule chose."""
     cfg = scorer.cfg
     ws = scorer.support(mission_id, mask)
-    orders, sources = route_candidates(scorer.lex, scorer.scene, group, ws.support, cfg, centres)
+    orders, source = route_candidates(scorer.lex, scorer.scene, group, ws.support, cfg, centres)
 
     def decide(orders):
         costs = scorer.costs(orders, others)
@@ -292,21 +293,24 @@ def choose_route(scorer: RouteScorer, group: np.ndarray, mission_id: int, mask: 
         return costs, syms, b, J, sc, select(sc, costs, cfg.delta_tie)
 
     costs, syms, b, J, sc, i = decide(orders)
+    n_first = len(orders)
     if cfg.polish and orders.shape[1] > 3:
         p = two_opt(scorer.C, orders[i])
         if not (orders == p).all(axis=1).any():
+            first_choice = i
             orders = np.vstack([orders, p])
-            sources = sources + [f"polish:{sources[i]}"]
             costs, syms, b, J, sc, i = decide(orders)
+            plain = source
+            source = lambda j: plain(j) if j < n_first else f"polish:{plain(first_choice)}"  # noqa: E731
     seq, slen, sense = syms
     n = len(orders)
     table = {
         "uav_id": np.full(n, uav, dtype=np.int32), "candidate": np.arange(n, dtype=np.int32),
-        "source": sources,
+        "source": lambda: [source(j) for j in range(n)],
         "word": lambda: [scorer.word(seq[j], slen[j], sense[j]) for j in range(n)], "J": J.min(axis=1),
         "delta": b.delta, "surprise": b.surprise, "score": sc, "cost": costs, "q_map": b.map_mass,
         "q_novel": b.novel_mass, "selected": np.arange(n) == i}
     word = scorer.word(seq[i], slen[i], sense[i])
     return RouteResult(orders[i], word, scorer.lex.wm.symbol_id("route", word), float(b.delta[i]),
                        float(b.surprise[i]), float(sc[i]), float(costs[i]), ws.support.parent, table,
-                       sources[i].startswith("polish"))
+                       i >= n_first)

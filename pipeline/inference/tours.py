@@ -262,17 +262,23 @@ def word_orders(D, xy, targets, t_letter, words, wlen, centre):
 def crossings_between(xy, a, b):
     """Number of crossing leg pairs between the closed tours ``a`` and ``b`` (legs touching the shared
     depot do not cross each other there)."""
-    na, nb = a.shape[0], b.shape[0]
-    pa = np.zeros(na + 2, np.int64)
-    pa[1:na + 1] = a
-    pb = np.zeros(nb + 2, np.int64)
-    pb[1:nb + 1] = b
+    na = a.shape[0]
     c = 0
     for i in range(na + 1):
-        for j in range(nb + 1):
-            u, v, w, z = pa[i], pa[i + 1], pb[j], pb[j + 1]
-            if segments_cross(xy[u, 0], xy[u, 1], xy[v, 0], xy[v, 1], xy[w, 0], xy[w, 1], xy[z, 0], xy[z, 1]):
-                c += 1
+        c += _leg_crossings(xy, 0 if i == 0 else a[i - 1], 0 if i == na else a[i], b)
+    return c
+
+
+@njit(cache=True)
+def _leg_crossings(xy, u, v, b):
+    """Legs of the closed tour ``b`` that leg u -> v crosses."""
+    nb = b.shape[0]
+    c = 0
+    for j in range(nb + 1):
+        w = 0 if j == 0 else b[j - 1]
+        z = 0 if j == nb else b[j]
+        if segments_cross(xy[u, 0], xy[u, 1], xy[v, 0], xy[v, 1], xy[w, 0], xy[w, 1], xy[z, 0], xy[z, 1]):
+            c += 1
     return c
 
 
@@ -310,15 +316,25 @@ def route_symbols(letters, xy, orders, lens, eps):
 
 @njit(cache=True)
 def route_costs(C, xy, orders, lens, others, olens, w_len, w_turn, w_cross):
-    """c = w_len·L_C + w_turn·Σ|heading change| + w_cross·crossings (self and with each other route) per row."""
+    """c = w_len·L_C + w_turn·Σ|heading change| + w_cross·crossings (self and with each other route) per row. A leg's
+    crossings with the other routes are counted once per call (candidate orders share most of their legs)."""
     n = orders.shape[0]
     out = np.empty(n)
+    memo = np.full((xy.shape[0], xy.shape[0]), -1, np.int64)
     for i in range(n):
         o = orders[i, : lens[i]]
         cross = self_crossings(xy, o)
-        for j in range(others.shape[0]):
-            if olens[j] > 0:
-                cross += crossings_between(xy, o, others[j, : olens[j]])
+        for k in range(lens[i] + 1):
+            u = 0 if k == 0 else o[k - 1]
+            v = 0 if k == lens[i] else o[k]
+            c = memo[u, v]
+            if c < 0:
+                c = 0
+                for j in range(others.shape[0]):
+                    if olens[j] > 0:
+                        c += _leg_crossings(xy, u, v, others[j, : olens[j]])
+                memo[u, v] = c
+            cross += c
         out[i] = w_len * tour_length(C, o) + w_turn * turn_total(xy, o) + w_cross * cross
     return out
 
@@ -355,14 +371,10 @@ def insertion_costs(C, xy, route, node, lo, others, olens, skip, w_len, w_turn, 
     for r in range(others.shape[0]):
         if r == skip or olens[r] <= 0:
             continue
-        nb = olens[r]
         for i in range(m):
-            for j in range(nb + 1):
-                w = 0 if j == 0 else others[r, j - 1]
-                z = 0 if j == nb else others[r, j]
-                if _cross(xy, p[i], p[i + 1], w, z):
-                    oth[i] += 1
-                    oth_total += 1
+            c = _leg_crossings(xy, p[i], p[i + 1], others[r, : olens[r]])
+            oth[i] += c
+            oth_total += c
     turn = np.empty(n)                          # the route's per-target heading changes
     for k in range(n):
         turn[k] = _heading_change(xy, p[k], p[k + 1], p[k + 2])
@@ -388,13 +400,8 @@ def insertion_costs(C, xy, route, node, lo, others, olens, skip, w_len, w_turn, 
         for r in range(others.shape[0]):
             if r == skip or olens[r] <= 0:
                 continue
-            nb = olens[r]
             for a in (i, i + 1):
-                for j in range(nb + 1):
-                    w = 0 if j == 0 else others[r, j - 1]
-                    z = 0 if j == nb else others[r, j]
-                    if _cross(xy, q[a], q[a + 1], w, z):
-                        cross += 1
+                cross += _leg_crossings(xy, q[a], q[a + 1], others[r, : olens[r]])
         s = 0.0                                 # turn_total of the new order: targets q[1..n+1]
         for k in range(n + 1):
             if k < i - 1:

@@ -25,8 +25,10 @@ def copy_repo(dest: Path) -> Path:
         target = dest / f
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / f, target)
-    for f in (ROOT / "pipeline").rglob("__pycache__/*.nb[ic]"):   # numba's compiled kernels: the copy's sources keep
-        target = dest / f.relative_to(ROOT)                          # their mtimes (copy2), so the caches stay valid
+    pkg = ROOT / "pipeline"
+    for f in [*pkg.rglob("__pycache__/*.nb[ic]"), *pkg.glob("__pycache__/kernels.stamp")]:
+        target = dest / f.relative_to(ROOT)        # numba's compiled kernels: the copy's sources keep their mtimes
+                                                   # (copy2), so the caches and their stamp (kernel_cache) stay valid
         target.parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(f, target)
     shutil.copytree(ROOT / ".git", dest / ".git", dirs_exist_ok=True)

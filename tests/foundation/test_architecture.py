@@ -9,7 +9,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 # the floors, bottom up; a module may import its own package and the packages of lower floors
 FLOORS = [
-    {"errors", "schemas"},
+    {"errors", "schemas", "kernel_cache"},
     {"io", "config", "reduce"},
     {"params", "scenarios", "vehicle", "geometry", "parallel", "batches"},
     {"control"},
