@@ -189,10 +189,12 @@ class Planner:
         sc = delta + surpr if cfg.rule == "free_energy" else delta
         u = select(sc, cost, cfg.mission.delta_tie)
         old_masks = decision.masks.copy()
-        table = {"candidate": np.arange(n_fleet, dtype=np.int32), "uav_id": np.arange(n_fleet, dtype=np.int32),
+        ids = lambda: np.arange(n_fleet, dtype=np.int32)  # noqa: E731   (columns formed when the table is read)
+        table = {"candidate": ids, "uav_id": ids,
                  "word": lambda: [self.lex.mission_word(int(old_masks[q] | bit)) for q in range(n_fleet)],
-                 "q_used": qsz.astype(np.int32), "delta": delta, "surprise": surpr, "score": sc,
-                 "cost": cost, "insert_at": insert_at.astype(np.int32), "selected": np.arange(n_fleet) == u}
+                 "q_used": lambda: qsz.astype(np.int32), "delta": delta, "surprise": surpr, "score": sc,
+                 "cost": cost, "insert_at": lambda: insert_at.astype(np.int32),
+                 "selected": lambda: np.arange(n_fleet) == u}
         return u, int(qsz[u]), LevelRecord("mission", table, float(delta[u]), float(surpr[u]))
 
     def _insert_route(self, scene: Scene, route: np.ndarray, padded: tuple[np.ndarray, np.ndarray], u: int,
@@ -202,15 +204,15 @@ class Planner:
         cfg = self.config
         rsc = RouteScorer(self.lex, scene, cfg.route, self._route_supports)
         lo = min(n_visited, len(route))
-        idx = np.arange(lo, len(route) + 1)
+        n = len(route) + 1 - lo
         orders, costs, syms, b, J = rsc.insertions(rsc.support(mission_id, mask), route, lo, *padded, skip=u)
         rs = b.delta + b.surprise if cfg.rule == "free_energy" else b.delta
         i = select(rs, costs, cfg.route.delta_tie)
-        table = {"uav_id": np.full(len(idx), u, dtype=np.int32), "candidate": np.arange(len(idx), dtype=np.int32),
-                 "insert_at": idx.astype(np.int32),
-                 "word": lambda: [rsc.word(syms[0][j], syms[1][j], syms[2][j]) for j in range(len(idx))],
-                 "J": J.min(axis=1), "delta": b.delta, "surprise": b.surprise, "score": rs, "cost": costs,
-                 "q_map": b.map_mass, "q_novel": b.novel_mass, "selected": np.arange(len(idx)) == i}
+        table = {"uav_id": lambda: np.full(n, u, dtype=np.int32), "candidate": lambda: np.arange(n, dtype=np.int32),
+                 "insert_at": lambda: np.arange(lo, lo + n, dtype=np.int32),
+                 "word": lambda: [rsc.word(syms[0][j], syms[1][j], syms[2][j]) for j in range(n)],
+                 "J": lambda: J.min(axis=1), "delta": b.delta, "surprise": b.surprise, "score": rs, "cost": costs,
+                 "q_map": b.map_mass, "q_novel": b.novel_mass, "selected": lambda: np.arange(n) == i}
         rword = rsc.word(syms[0][i], syms[1][i], syms[2][i])
         return orders[i], rword, LevelRecord("route", table, float(b.delta[i]), float(b.surprise[i]))
 
