@@ -4,6 +4,7 @@ stages:
     deps:
     - pipeline/__init__.py
     - pipeline/config.py
+    - pipeline/dispatch.py
     - pipeline/errors.py
     - pipeline/io.py
     - pipeline/kernel_cache.py
@@ -30,6 +31,7 @@ stages:
     - pipeline/config.py
     - pipeline/control/__init__.py
     - pipeline/control/field.py
+    - pipeline/dispatch.py
     - pipeline/errors.py
     - pipeline/expert
     - pipeline/geometry.py
@@ -58,6 +60,7 @@ stages:
     deps:
     - pipeline/__init__.py
     - pipeline/config.py
+    - pipeline/dispatch.py
     - pipeline/errors.py
     - pipeline/flightlogs
     - pipeline/io.py
@@ -80,6 +83,7 @@ stages:
     - data/interim/pilot_sim
     - pipeline/__init__.py
     - pipeline/config.py
+    - pipeline/dispatch.py
     - pipeline/errors.py
     - pipeline/flightlogs
     - pipeline/io.py
@@ -111,6 +115,7 @@ stages:
     - pipeline/config.py
     - pipeline/control/__init__.py
     - pipeline/control/field.py
+    - pipeline/dispatch.py
     - pipeline/errors.py
     - pipeline/expert
     - pipeline/geometry.py
@@ -149,6 +154,7 @@ stages:
     - pipeline/config.py
     - pipeline/control/__init__.py
     - pipeline/control/field.py
+    - pipeline/dispatch.py
     - pipeline/errors.py
     - pipeline/expert
     - pipeline/geometry.py
@@ -193,6 +199,7 @@ stages:
     - pipeline/config.py
     - pipeline/control/__init__.py
     - pipeline/control/field.py
+    - pipeline/dispatch.py
     - pipeline/errors.py
     - pipeline/expert
     - pipeline/geometry.py
@@ -222,6 +229,7 @@ stages:
     - pipeline/config.py
     - pipeline/control/__init__.py
     - pipeline/control/field.py
+    - pipeline/dispatch.py
     - pipeline/errors.py
     - pipeline/expert
     - pipeline/geometry.py
@@ -266,6 +274,7 @@ stages:
     - pipeline/__init__.py
     - pipeline/batches.py
     - pipeline/config.py
+    - pipeline/dispatch.py
     - pipeline/errors.py
     - pipeline/io.py
     - pipeline/kernel_cache.py
@@ -306,6 +315,7 @@ stages:
     - pipeline/batches.py
     - pipeline/config.py
     - pipeline/control
+    - pipeline/dispatch.py
     - pipeline/errors.py
     - pipeline/expert
     - pipeline/geometry.py
@@ -344,6 +354,7 @@ stages:
     - pipeline/batches.py
     - pipeline/config.py
     - pipeline/control
+    - pipeline/dispatch.py
     - pipeline/errors.py
     - pipeline/evaluation/__init__.py
     - pipeline/evaluation/metrics.py
@@ -417,6 +428,7 @@ stages:
     - pipeline/batches.py
     - pipeline/config.py
     - pipeline/control
+    - pipeline/dispatch.py
     - pipeline/errors.py
     - pipeline/evaluation/__init__.py
     - pipeline/evaluation/ablations.py
@@ -464,6 +476,7 @@ stages:
     - pipeline/config.py
     - pipeline/control/__init__.py
     - pipeline/control/field.py
+    - pipeline/dispatch.py
     - pipeline/errors.py
     - pipeline/evaluation/__init__.py
     - pipeline/evaluation/belief_correction.py
@@ -512,6 +525,7 @@ stages:
     - pipeline/batches.py
     - pipeline/config.py
     - pipeline/control
+    - pipeline/dispatch.py
     - pipeline/errors.py
     - pipeline/evaluation
     - pipeline/expert
@@ -590,6 +604,7 @@ stages:
     - pipeline/batches.py
     - pipeline/config.py
     - pipeline/control
+    - pipeline/dispatch.py
     - pipeline/errors.py
     - pipeline/evaluation
     - pipeline/expert

@@ -36,8 +36,8 @@ def copy_repo(dest: Path) -> Path:
     return dest
 
 
-def run(cmd: list[str], cwd: Path, timeout: float = 600) -> subprocess.CompletedProcess:
-    env = dict(os.environ)
+def run(cmd: list[str], cwd: Path, timeout: float = 600, env_extra: dict | None = None) -> subprocess.CompletedProcess:
+    env = dict(os.environ, **(env_extra or {}))
     env["PATH"] = str(Path(sys.executable).parent) + os.pathsep + env.get("PATH", "")
     env.setdefault("CI", "true")
     proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
@@ -47,8 +47,8 @@ def run(cmd: list[str], cwd: Path, timeout: float = 600) -> subprocess.Completed
     return proc
 
 
-def dvc(repo: Path, *args: str, timeout: float = 600) -> subprocess.CompletedProcess:
-    return run([str(Path(sys.executable).parent / "dvc"), *args], cwd=repo, timeout=timeout)
+def dvc(repo: Path, *args: str, timeout: float = 600, env_extra: dict | None = None) -> subprocess.CompletedProcess:
+    return run([str(Path(sys.executable).parent / "dvc"), *args], cwd=repo, timeout=timeout, env_extra=env_extra)
 
 
 @pytest.fixture(scope="session")

@@ -120,6 +120,24 @@ def test_rerunning_the_timed_stages_leaves_dvc_lock_unchanged(reproduced):
     assert "changed" not in status.stdout, status.stdout
 
 
+def test_outputs_do_not_depend_on_avx512_or_the_numba_target(reproduced, tmp_path):
+    """The smoke graph again, forced, as on another x86-64 machine: numpy's AVX-512 loops disabled and OpenBLAS on
+    its Haswell kernels explicitly (the first run took the machine as it is, with `pipeline.dispatch` pinning them),
+    and every numba kernel compiled for another CPU (haswell, not this host): the same dvc.lock outs. On a machine
+    with AVX-512 this is the cross-machine check of `pipeline.dispatch`; on one without, of numba's target."""
+    import llvmlite.binding as llvm
+
+    repo, _, _ = reproduced
+    lock = (repo / "dvc.lock").read_bytes()
+    host = llvm.get_host_cpu_name()
+    other = "haswell" if host != "haswell" else "znver3"
+    print(f"numba host CPU {host}; second run compiled for {other}")
+    dvc(repo, "repro", "--force", timeout=1200,
+        env_extra={"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR", "OPENBLAS_CORETYPE": "Haswell",
+                   "NUMBA_CPU_NAME": other, "NUMBA_CACHE_DIR": str(tmp_path / "numba")})
+    assert (repo / "dvc.lock").read_bytes() == lock
+
+
 def _sigkill_mid_stage(repo: Path, stage: str, temps: str, fallback_s: float) -> str:
     """`dvc repro --force --single-item stage`, SIGKILLed (its whole process group) as soon as a temporary output
     matching ``temps`` appears -- mid-write -- or ``fallback_s`` after the stage started; returns how it was

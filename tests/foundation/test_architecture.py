@@ -9,7 +9,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 # the floors, bottom up; a module may import its own package and the packages of lower floors
 FLOORS = [
-    {"errors", "schemas", "kernel_cache"},
+    {"errors", "schemas", "kernel_cache", "dispatch"},
     {"io", "config", "reduce"},
     {"params", "scenarios", "vehicle", "geometry", "parallel", "batches"},
     {"control"},
