@@ -28,10 +28,23 @@ PINNED = {"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR", "OPENBLAS_
 
 def pin_cpu_dispatch(environ=os.environ) -> bool:
     """Set :data:`PINNED` in ``environ`` where unset; returns False when numpy is already imported (too late for
-    this process; its children still get the setting)."""
+    this process; its children still get the setting). numpy's dispatch groups got these names in 2.4; an older
+    numpy (outside the promise) is left as it is rather than handed names it may refuse."""
+    if not _numpy_has_x86_levels():
+        return False
     for k, v in PINNED.items():
         environ.setdefault(k, v)
     return "numpy" not in sys.modules
+
+
+def _numpy_has_x86_levels() -> bool:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        major, minor = (int(p) for p in version("numpy").split(".")[:2])
+    except (PackageNotFoundError, ValueError):
+        return False
+    return (major, minor) >= (2, 4)
 
 
 def numpy_uses_avx512() -> bool:
