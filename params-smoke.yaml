@@ -15,6 +15,7 @@ qlearning:
 evaluate_sim:
   n_missions: 6
   closed_loop: 2
+  closed_loop_proposed: 3
   pyvrp_iterations: 100
   ortools_solutions: 5
   n_jobs: 1

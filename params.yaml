@@ -63,6 +63,7 @@ expert:
     p_ls: 1.0            # probability of local search on a child (memetic education)
     n_elite: 4           # elite polished by local search each generation
     rf: true             # fly the best elite plans with the repulsive-force simulator
+    repair: true         # repair-or-reject unsafe RF flights (separation < d_min, inflated obstacle entered, unfinished)
     rf_k: 3              # number of distinct elite plans flown; the lowest full J wins
     dt: 0.25             # RF integration step [s]
     k_att: 1.0           # attractive gain
@@ -221,6 +222,10 @@ planner:                 # online active-inference planner (pipeline.inference, 
     buffer: 10.0               # extra margin beyond d_min / d_min_obs that counts as intrusion [m]
     g_max: 2.0                 # largest repulsion gain: letters' gains follow the rank of their mean ρ, 0 … g_max
     v_min: 2.0                 # slowest commanded speed of a letter [m/s]
+    shield: true               # safety shield on every command: approach speed to each obstacle / UAV limited to what stops in the gap
+    shield_brake: 2.0          # shield: braking deceleration assumed [m/s²] (below a_max: slack for lag, noise, limits)
+    shield_margin: 2.0         # shield: margin beyond d_min / d_min_obs [m]
+    shield_k_sigma: 3.0        # shield: the gap is also reduced by k position std of each estimate
   filter:
     kind: ekf                  # state estimator of the motion level
     tau_v: 0.8                 # velocity lag τ of the motion model [s]
@@ -258,7 +263,8 @@ qlearning:               # the paper's modified Q-learning baseline (stage `qlea
 
 evaluate_sim:            # every planner on the unseen test missions (stage `evaluate_sim`)
   n_missions: null       # test missions evaluated at mission/route level (null = all)
-  closed_loop: 50        # missions flown in closed loop by every planner (spread over N)
+  closed_loop: 50        # missions flown in closed loop by every planner (spread over N): the comparisons' sample
+  closed_loop_proposed: 200  # missions the proposed planner flies in closed loop with every filter (the safety sample)
   new_target_share: 0.3  # share of missions in which a target appears mid-mission
   new_target_time_frac: 0.35  # ... at this fraction of the expert's nominal completion time
   planners: [proposed, ga_rf, qlearning, insertion, pyvrp, ortools]   # planners compared (edit the metrics list of evaluate_sim in dvc.yaml to match)

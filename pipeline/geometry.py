@@ -7,13 +7,52 @@ import numpy as np
 from numba import njit
 
 __all__ = ["segment_inside_length", "obstacle_matrix", "inflated", "leg_costs", "tour_lengths", "path_length",
-           "clearance"]
+           "clearance", "swept_distance", "swept_clearance", "swept_separation"]
 
 
 def clearance(x, y, cx, cy, r) -> np.ndarray:
     """Distance of points (x, y) to the boundaries of circles centred (cx, cy) with radius r [m], negative inside;
     numpy broadcasting decides the shape (points along one axis, obstacles along another)."""
     return np.hypot(x - cx, y - cy) - r
+
+
+def swept_distance(r0: np.ndarray, r1: np.ndarray) -> np.ndarray:
+    """min over s in [0, 1] of |r0 + s (r1 - r0)| along the last axis: the closest approach, over one step, of two
+    points that move linearly between the step's ends (r0, r1: their relative position at the start and the end)."""
+    d = r1 - r0
+    dd = (d * d).sum(axis=-1)
+    moving = dd > 0.0
+    s = np.where(moving, np.clip(-(r0 * d).sum(axis=-1) / np.where(moving, dd, 1.0), 0.0, 1.0), 0.0)
+    p = r0 + s[..., None] * d
+    return np.sqrt((p * p).sum(axis=-1))
+
+
+def swept_clearance(p0: np.ndarray, p1: np.ndarray, t0, t1, static: np.ndarray, dynamic: np.ndarray) -> np.ndarray:
+    """Minimum clearance to any obstacle boundary of UAVs moving linearly from p0 at time t0 to p1 at t1 (arrays
+    ``(..., >= 2)``; t0, t1 broadcast against ``p0[..., 0]``), static circles (cx, cy, r) fixed and dynamic ones
+    (cx, cy, r, vx, vy) moving at constant velocity from their position at t = 0: the exact minimum over each
+    step, not only at its ends (``inf`` without obstacles; negative: inside)."""
+    out = np.full(p0.shape[:-1], np.inf)
+    t0, t1 = np.broadcast_to(t0, out.shape), np.broadcast_to(t1, out.shape)
+    for o in static:
+        c = o[:2]
+        out = np.minimum(out, swept_distance(p0[..., :2] - c, p1[..., :2] - c) - o[2])
+    for o in dynamic:
+        c0 = o[:2] + o[3:5] * t0[..., None]
+        c1 = o[:2] + o[3:5] * t1[..., None]
+        out = np.minimum(out, swept_distance(p0[..., :2] - c0, p1[..., :2] - c1) - o[2])
+    return out
+
+
+def swept_separation(p0: np.ndarray, p1: np.ndarray) -> np.ndarray:
+    """Closest approach of every pair of UAVs over one step (p0, p1: ``(..., Q, 3)`` positions at the step's ends,
+    linear in between): ``(..., Q, Q)``, symmetric, ``inf`` on the diagonal."""
+    r0 = p0[..., :, None, :] - p0[..., None, :, :]
+    r1 = p1[..., :, None, :] - p1[..., None, :, :]
+    d = swept_distance(r0, r1)
+    Q = p0.shape[-2]
+    d[..., np.arange(Q), np.arange(Q)] = np.inf
+    return d
 
 
 def path_length(points: np.ndarray) -> float:

@@ -37,10 +37,11 @@ SCHEMAS: dict[str, pa.Schema] = {
         ("mission_id", i64), ("planner", utf8), ("uav_id", i32), ("t", f64), ("x", f64), ("y", f64), ("z", f64),
         ("vx", f64), ("vy", f64), ("vz", f64), ("leg", i32), ("u_att", f64), ("u_rep", f64)]),
     # solve_s lives in `timings` (not cached by DVC) so that `costs` is deterministic; see docs/design.md
-    "costs": _s("costs", "expert", 1, [
+    "costs": _s("costs", "expert", 2, [
         ("mission_id", i64), ("planner", utf8), ("j_dist", f64), ("j_bal", f64), ("j_obs", f64), ("j_uav", f64),
         ("j_total", f64), ("makespan", f64), ("n_uavs_used", i32), ("min_sep", f64), ("min_obs_clear", f64),
-        ("n_flagged", i32)]),
+        ("n_flagged", i32), ("safety", utf8), ("repair", utf8), ("j_before", f64), ("makespan_before", f64)],
+        nullable=("j_before", "makespan_before")),
     "timings": _s("timings", "expert", 1, [("mission_id", i64), ("planner", utf8), ("solve_s", f64)]),
     "flights": _s("flights", "ingest", 1, [
         ("flight_id", utf8), ("experiment_id", utf8), ("uav_id", i32), ("file", utf8), ("sha256", utf8),
@@ -84,8 +85,11 @@ SCHEMAS: dict[str, pa.Schema] = {
                   "delta_motion", "delta_total")),
     # motion_*_share: of the flight's motion decisions, Δ flat (within 0.05 nats) / the least Δ executed;
     # delta_pre/post/late: mean motion Δ before, just after and long after the first new target (NaN: none)
-    "sim_flights": _s("sim_flights", "evaluate_sim", 2, [
+    # shared: flown by every planner (the comparisons' sample); sep_violated: min_sep < d_min; obs_entered: clearance
+    # below d_min_obs (an inflated obstacle entered), both over the whole flight (swept, not sampled)
+    "sim_flights": _s("sim_flights", "evaluate_sim", 3, [
         ("mission_id", i64), ("n_targets", i32), ("planner", utf8), ("filter", utf8), ("new_target", boolean),
+        ("shared", boolean), ("sep_violated", boolean), ("obs_entered", boolean),
         ("makespan", f64), ("flown_distance", f64), ("min_sep", f64), ("sep_violation_s", f64), ("min_obs_clear", f64),
         ("inside_obstacle_s", f64), ("n_flagged", i32), ("rmse_est", f64), ("rmse_raw", f64), ("heading_rate", f64),
         ("jerk", f64), ("motion_delta", f64), ("n_decisions", i32), ("n_uavs", i32), ("motion_flat_share", f64),

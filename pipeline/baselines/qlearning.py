@@ -469,7 +469,7 @@ class QLearningPlanner(RouteBaseline):
             from pipeline.inference.lexicon import Lexicon
             from pipeline.inference.motion import MotionLevel
 
-            self.motion = MotionLevel(Lexicon(world_model), MotionLevelConfig(), "delta", None, None,
+            self.motion = MotionLevel(Lexicon(world_model), MotionLevelConfig(shield=False), "delta", None, None,
                                       self.field_config)
             self._fallback_letter = int(np.argmax(model.q_motion.sum(axis=0)))
 

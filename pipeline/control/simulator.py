@@ -38,7 +38,8 @@ from pipeline.control.context import MotionContext
 from pipeline.control.decision import Decision, OnlinePlanner
 from pipeline.control.field import R_DEPOT, R_DMIN, R_DSAT, R_KATT, R_VMAX, field_at
 from pipeline.control.filters import FilterConfig, LagModel, make_filter, measurement_noise
-from pipeline.geometry import clearance
+from pipeline.control.shield import shield
+from pipeline.geometry import swept_clearance, swept_separation
 from pipeline.scenarios import MissionInstance
 from pipeline.schemas import polars_schema
 
@@ -321,9 +322,17 @@ class Simulator:
         return k, wps, self.nodes[wps[k]]
 
     def _control(self, t: float, air: np.ndarray, est: np.ndarray) -> np.ndarray:
-        """Every airborne UAV's commanded velocity: a hover hold, the executed letter's command, or the fallback."""
+        """Every airborne UAV's commanded velocity: a hover hold, the executed letter's command, or the fallback;
+        shielded (:mod:`pipeline.control.shield`) when the planner's motion level asks for it."""
         s, par, cfg = self.s, self.par, self.cfg
         U = np.zeros((len(s.routes), 3))
+        mcfg = getattr(self.mlevel, "cfg", None)
+        shielded = s.has_motion and mcfg is not None and getattr(mcfg, "shield", False)
+        if shielded:
+            sig = np.zeros(len(s.routes))
+            for q in air:
+                P = s.filters[q].P
+                sig[q] = math.sqrt(max((P[0, 0] + P[1, 1] + P[2, 2]) / 3.0, 0.0))
         for q in air:
             k, wps, goal = self._leg(q)
             prev = self.depot if k == 0 else self.nodes[wps[k - 1]]
@@ -347,6 +356,11 @@ class Simulator:
                 d = goal - x[:3]
                 n = float(np.sqrt(d @ d))
                 U[q] = d * (min(self.v_c, n) / max(n, 1e-9))
+            if shielded and s.has_motion:
+                oth = air[air != q]
+                U[q] = shield(U[q], x[:3], sig[q], t, self.static, self.dynamic, est[oth, :3], est[oth, 3:],
+                              sig[oth], self.depot, self.inst.d_min, self.inst.d_min_obs, par[R_DEPOT], par[R_VMAX],
+                              self.fcfg.tau_v, mcfg.shield_brake, mcfg.shield_margin, mcfg.shield_k_sigma)
         return U
 
     def _field(self, x, goal, t, others):
@@ -388,33 +402,31 @@ class Simulator:
         noise = self.rng.standard_normal((len(air), 3)) * (cfg.process_noise * math.sqrt(dt))
         noise[:, 2] = 0.0
         v_new = va + dv + noise
+        self.prev_pos = s.pos[air].copy()            # the step's start, for the swept safety statistics
         s.pos[air] = s.pos[air] + 0.5 * (va + v_new) * dt
         s.vel[air] = v_new
         for q in air:
             s.filters[q].predict(U[q], dt)
 
     def _safety(self, t: float, air: np.ndarray) -> None:
-        """Clearance, time inside obstacles and pairwise separation on the truth (outside the depot pad)."""
-        st, dt, par = self.stats, self.cfg.dt, self.par
-        static, dynamic, depot = self.static, self.dynamic, self.depot
-        pa = self.s.pos[air]
-        if static.shape[0]:
-            c = clearance(pa[:, None, 0], pa[:, None, 1], static[None, :, 0], static[None, :, 1], static[None, :, 2])
+        """Clearance, time inside obstacles and pairwise separation on the truth, over the whole step (the truth moves
+        linearly within a step: :func:`~pipeline.geometry.swept_clearance`); a pair counts while both UAVs are
+        outside the depot pad at the start or at the end of the step."""
+        st, dt, par, depot = self.stats, self.cfg.dt, self.par, self.depot
+        p0, p1 = self.prev_pos, self.s.pos[air]
+        c = swept_clearance(p0, p1, t, t + dt, self.static, self.dynamic)
+        if c.size:
             st.min_clear = min(st.min_clear, float(c.min()))
-            st.inside += dt * int((c < 0).any(axis=1).sum())
-        if dynamic.shape[0]:
-            cx = dynamic[:, 0] + dynamic[:, 3] * (t + dt)
-            cy = dynamic[:, 1] + dynamic[:, 4] * (t + dt)
-            c = clearance(pa[:, None, 0], pa[:, None, 1], cx[None, :], cy[None, :], dynamic[None, :, 2])
-            st.min_clear = min(st.min_clear, float(c.min()))
-            st.inside += dt * int((c < 0).any(axis=1).sum())
-        po = pa[np.hypot(pa[:, 0] - depot[0], pa[:, 1] - depot[1]) >= par[R_DEPOT]]
-        if len(po) > 1:
-            dd = np.sqrt(((po[:, None, :] - po[None, :, :]) ** 2).sum(axis=2))
-            dd = dd[np.triu_indices(len(po), 1)]
-            st.min_sep = min(st.min_sep, float(dd.min()))
-            if (dd < par[R_DMIN]).any():
-                st.sep_viol += dt
+            st.inside += dt * int((c < 0).sum())
+        if len(air) > 1:
+            out0 = np.hypot(p0[:, 0] - depot[0], p0[:, 1] - depot[1]) >= par[R_DEPOT]
+            out1 = np.hypot(p1[:, 0] - depot[0], p1[:, 1] - depot[1]) >= par[R_DEPOT]
+            pad = (out0[:, None] & out0[None, :]) | (out1[:, None] & out1[None, :])
+            dd = swept_separation(p0, p1)[pad]
+            if dd.size:
+                st.min_sep = min(st.min_sep, float(dd.min()))
+                if (dd < par[R_DMIN]).any():
+                    st.sep_viol += dt
 
     def _waypoints(self, t: float, air: np.ndarray) -> None:
         """Waypoints reached on the estimate (what the UAV knows): visits, hovers, home; deadlines."""

@@ -60,6 +60,8 @@ PLANNERS = ("proposed", "ga_rf", "qlearning", "insertion", "pyvrp", "ortools")
 class EvaluationConfig:
     n_missions: int | None = param(None, ge=1, doc="test missions evaluated at mission/route level (null = all)")
     closed_loop: int = param(50, ge=0, doc="missions flown in closed loop by every planner (spread over N)")
+    closed_loop_proposed: int = param(200, ge=0, doc="missions flown in closed loop by the proposed planner with every "
+                                                     "filter (the safety sample; it contains the shared ones)")
     new_target_share: float = param(0.3, ge=0, le=1, doc="share of missions in which a target appears mid-mission")
     new_target_time_frac: float = param(
         0.35, gt=0, lt=1, doc="... at this fraction of the expert's nominal completion time"
@@ -198,7 +200,7 @@ def _plan_row(m, name, d, expert_routes, phase, ecfg) -> dict:
     return row
 
 
-def _flight_row(m, name, filt, res, event) -> dict:
+def _flight_row(m, name, filt, res, event, shared: bool = True) -> dict:
     lg = res.log
     rates, jerks = [], []
     for q in lg["uav_id"].unique().to_list():
@@ -216,6 +218,9 @@ def _flight_row(m, name, filt, res, event) -> dict:
         "planner": name,
         "filter": filt,
         "new_target": event,
+        "shared": shared,
+        "sep_violated": bool(res.min_sep < m.d_min),
+        "obs_entered": bool(res.min_obs_clear < m.d_min_obs),
         "makespan": res.makespan,
         "flown_distance": flown,
         "min_sep": res.min_sep,
@@ -238,7 +243,10 @@ def _flight_row(m, name, filt, res, event) -> dict:
     }
 
 
-def _evaluate_chunk(missions, pset: PlannerSet, config: EvaluationConfig, closed: set, logged: set, with_event: set):
+def _evaluate_chunk(missions, pset: PlannerSet, config: EvaluationConfig, closed: set, logged: set, with_event: set,
+                    closed_proposed: frozenset = frozenset()):
+    """Plan rows of every mission and planner; closed-loop flights of every planner on ``closed`` and of the proposed
+    planner also on ``closed_proposed``."""
     from pipeline.control.simulator import NewTarget, simulate
 
     planners = pset.build(config.planners)
@@ -264,13 +272,16 @@ def _evaluate_chunk(missions, pset: PlannerSet, config: EvaluationConfig, closed
                 timings.append(
                     {"mission_id": m.mission_id, "planner": name, "phase": "new_target", "latency_s": d2.latency_s}
                 )
-        if m.mission_id not in closed:
+        shared = m.mission_id in closed
+        if not shared and m.mission_id not in closed_proposed:
             continue
         t_event = config.new_target_time_frac * nominal_completion_time(
             m, expert_routes or planners[next(iter(planners))].plan(m).routes, ecfg.service_s
         )
         events = [NewTarget(t_event, tuple(xyz))] if event else []
         for name, p in planners.items():
+            if not shared and name != "proposed":
+                continue
             for filt in config.filters if name == "proposed" else config.filters[:1]:
                 fc = dataclasses.replace(pset.planner_config.filter, kind=filt)
                 res = simulate(
@@ -281,7 +292,7 @@ def _evaluate_chunk(missions, pset: PlannerSet, config: EvaluationConfig, closed
                     np.random.default_rng(mission_seed(config.seed + 2, m.mission_id)),
                     events=events,
                 )
-                flights.append(_flight_row(m, name, filt, res, event))
+                flights.append(_flight_row(m, name, filt, res, event, shared))
                 if m.mission_id in logged:
                     logs.append(res.log_table(m.mission_id, f"{name}/{filt}"))
     return plans, flights, timings, logs
@@ -323,13 +334,15 @@ def evaluate(
     if config.n_missions is not None:
         missions = missions[: config.n_missions]
     closed = set(pick_closed_loop(missions, config.closed_loop))
+    closed_proposed = frozenset(pick_closed_loop(missions, config.closed_loop_proposed)) - closed
     logged = set(logged_missions(missions, closed, config.log_missions))
     k = int(round(config.new_target_share * len(missions)))
     pick = np.random.default_rng(config.seed).permutation(len(missions))[:k]
     with_event = {missions[i].mission_id for i in pick}
     pset = dataclasses.replace(pset, budgets={"pyvrp": config.pyvrp_iterations, "ortools": config.ortools_solutions})
     chunks = [missions[i : i + config.chunk_size] for i in range(0, len(missions), config.chunk_size)]
-    results = map_chunks(_evaluate_chunk, chunks, pset, config, closed, logged, with_event, n_jobs=config.n_jobs,
+    results = map_chunks(_evaluate_chunk, chunks, pset, config, closed, logged, with_event, closed_proposed,
+                         n_jobs=config.n_jobs,
                          backend=config.backend, dask_scheduler=config.dask_scheduler, desc="evaluate_sim",
                          progress=progress)
     plans = [r for res in results for r in res[0]]

@@ -29,6 +29,8 @@ __all__ = [
     "plot_tables",
     "compare",
     "new_target_delta",
+    "safety",
+    "upper_bound",
 ]
 
 # per-N curves drawn by `dvc plots` and the report: (table, column, label)
@@ -257,3 +259,37 @@ def new_target_delta(plans: pl.DataFrame, flights: pl.DataFrame, planner: str = 
             "flight_late": _ci(f["delta_late"].to_numpy()),
             "flight_rise": _ci((f["delta_post"] - f["delta_pre"]).to_numpy()),
             "flight_settled": _ci((f["delta_late"] - f["delta_pre"]).to_numpy())}
+
+
+def upper_bound(k: int, n: int, level: float = 0.95) -> float | None:
+    """One-sided Clopper–Pearson upper bound of a rate with ``k`` events in ``n`` trials (``1 - 0.05^(1/n)`` for
+    k = 0 at 95 %: "0 violations in 200 flights" bounds the rate below 1.5 %); None without trials."""
+    if n == 0:
+        return None
+    if k >= n:
+        return 1.0
+    from scipy.stats import beta
+
+    return float(beta.ppf(level, k + 1, n - k))
+
+
+def safety(flights: pl.DataFrame) -> dict:
+    """Per planner and filter (``<planner>/<filter>``) over every closed-loop flight it flew (the proposed planner's
+    safety sample included): flights, separation violations (a pair below d_min), obstacle entries (an obstacle
+    inflated by d_min_obs entered) and entries of the obstacle itself, each with its 95 % upper bound on the rate
+    per flight, and the smallest separation and clearance (reports/eval/compare.json ``safety``)."""
+    out = {}
+    for (name, filt), g in flights.group_by("planner", "filter", maintain_order=True):
+        n = g.height
+        sep = int(g["sep_violated"].sum())
+        obs = int(g["obs_entered"].sum())
+        inside = int((g["inside_obstacle_s"] > 0).sum())
+        out[f"{name}/{filt}"] = {
+            "flights": n, "missions": int(g["mission_id"].n_unique()),
+            "separation_violations": sep, "separation_violation_ub95": upper_bound(sep, n),
+            "obstacle_entries": obs, "obstacle_entry_ub95": upper_bound(obs, n),
+            "obstacle_body_entries": inside,
+            "min_separation_m": _f(float(g["min_sep"].min())) if n else None,
+            "min_clearance_m": _f(float(g["min_obs_clear"].min())) if n else None,
+        }
+    return dict(sorted(out.items()))

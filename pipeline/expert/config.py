@@ -33,6 +33,9 @@ class ExpertConfig:
     n_elite: int = param(4, ge=1, doc="elite kept and polished by local search every generation")
     # --- repulsive-force simulator ----------------------------------------------------------------------
     rf: bool = param(True, doc="fly the best elite plans with the RF simulator and select jointly")
+    repair: bool = param(True, doc="repair-or-reject: an unsafe chosen RF flight (separation below d_min, an "
+                         "inflated obstacle entered, a UAV unfinished) is flown again under the repair ladder; "
+                         "rejected when no flight is safe")
     rf_k: int = param(3, ge=1, doc="number of distinct elite plans flown by the RF simulator")
     dt: float = param(0.25, gt=0, doc="RF integration step [s]")
     k_att: float = param(1.0, gt=0, doc="attractive gain")

@@ -4,7 +4,7 @@ mission *i* is solved with its own seed derived from (root seed, mission_id)."""
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Collection, Iterable, Iterator, Sequence
 from typing import Literal
 
 import numpy as np
@@ -34,12 +34,17 @@ def downsample(tr: dict, rate_hz: float) -> np.ndarray:
     return idx
 
 
-def plan_tables(mission_id: int, plan: Plan, rate_hz: float, planner: str = PLANNER) -> dict[str, pl.DataFrame]:
-    """The rows of one plan in the four expert tables."""
-    p_rows = [(mission_id, planner, q, s, t) for q, r in enumerate(plan.routes) for s, t in enumerate(r)]
+def plan_tables(mission_id: int, plan: Plan, rate_hz: float, planner: str = PLANNER, *,
+                keep_rejected: bool = False) -> dict[str, pl.DataFrame]:
+    """The rows of one plan in the four expert tables. A rejected plan (no safe flight: ``costs.safety``) is no
+    demonstration: only its costs and timings rows are written, unless ``keep_rejected`` (a test mission, whose
+    expert plan is the baseline the evaluation compares, as it flew)."""
+    shown = keep_rejected or plan.costs.safety != "rejected"
+    p_rows = [(mission_id, planner, q, s, t) for q, r in enumerate(plan.routes) for s, t in enumerate(r)] if shown \
+        else []
     plans = pl.DataFrame(p_rows, schema=polars_schema("plans"), orient="row")
     parts = []
-    for q, tr in enumerate(plan.trajectories or []):
+    for q, tr in enumerate((plan.trajectories or []) if shown else []):
         if tr is None:
             continue
         idx = downsample(tr, rate_hz)
@@ -52,7 +57,10 @@ def plan_tables(mission_id: int, plan: Plan, rate_hz: float, planner: str = PLAN
     costs = pl.DataFrame({"mission_id": [mission_id], "planner": [planner],
                           **{k: [float(getattr(c, k))] for k in ("j_dist", "j_bal", "j_obs", "j_uav", "j_total",
                                                                   "makespan", "min_sep", "min_obs_clear")},
-                          "n_uavs_used": [c.n_uavs_used], "n_flagged": [c.n_flagged]})
+                          **{k: pl.Series(k, [getattr(c, k)], dtype=pl.Float64)
+                             for k in ("j_before", "makespan_before")},
+                          "n_uavs_used": [c.n_uavs_used], "n_flagged": [c.n_flagged], "safety": [c.safety],
+                          "repair": [c.repair]})
     timings = pl.DataFrame({"mission_id": [mission_id], "planner": [planner], "solve_s": [plan.solve_s]})
     return {"plans": plans, "trajectories": traj.with_columns(pl.col("leg").cast(pl.Int32)), "costs": costs,
             "timings": timings}
@@ -64,13 +72,14 @@ def empty_table(name: str) -> pl.DataFrame:
 
 
 def solve_chunk(missions: Sequence[MissionInstance], config: ExpertConfig, root_seed: int,
-                rate_hz: float) -> dict[str, pl.DataFrame]:
-    """Solve a chunk of missions sequentially (the unit of parallel work)."""
+                rate_hz: float, baselines: Collection[int] = ()) -> dict[str, pl.DataFrame]:
+    """Solve a chunk of missions sequentially (the unit of parallel work); ``baselines``: the mission ids whose
+    rejected plan is kept (:func:`plan_tables`)."""
     planner = ExpertPlanner(config)
     out: dict[str, list] = {"plans": [], "trajectories": [], "costs": [], "timings": []}
     for m in missions:
         plan = planner.solve(m, np.random.default_rng(mission_seed(root_seed, m.mission_id)))
-        for k, v in plan_tables(m.mission_id, plan, rate_hz).items():
+        for k, v in plan_tables(m.mission_id, plan, rate_hz, keep_rejected=m.mission_id in baselines).items():
             out[k].append(v)
     return {k: pl.concat(v) for k, v in out.items()}
 
@@ -81,24 +90,27 @@ def _chunks(missions: Sequence[MissionInstance], size: int) -> list[Sequence[Mis
 
 def solve_missions(missions: Sequence[MissionInstance], config: ExpertConfig, root_seed: int, *, rate_hz: float = 2.0,
                    n_jobs: int = 1, backend: Literal["joblib", "dask"] = "joblib", dask_scheduler: str | None = None,
-                   chunk_size: int = 25, progress: bool = False) -> dict[str, pl.DataFrame]:
+                   chunk_size: int = 25, progress: bool = False,
+                   baselines: Collection[int] = ()) -> dict[str, pl.DataFrame]:
     """Solve every mission; returns the concatenated tables sorted by mission (deterministic)."""
     return merge_results(solve_parts(missions, config, root_seed, part_missions=max(1, len(missions)),
                                      rate_hz=rate_hz, n_jobs=n_jobs, backend=backend, dask_scheduler=dask_scheduler,
-                                     chunk_size=chunk_size, progress=progress))
+                                     chunk_size=chunk_size, progress=progress, baselines=baselines))
 
 
 def solve_parts(missions: Sequence[MissionInstance], config: ExpertConfig, root_seed: int, *, part_missions: int,
                 rate_hz: float = 2.0, n_jobs: int = 1, backend: Literal["joblib", "dask"] = "joblib",
-                dask_scheduler: str | None = None, chunk_size: int = 25,
-                progress: bool = False) -> Iterator[dict[str, pl.DataFrame]]:
+                dask_scheduler: str | None = None, chunk_size: int = 25, progress: bool = False,
+                baselines: Collection[int] = ()) -> Iterator[dict[str, pl.DataFrame]]:
     """Solve every mission, yielding the tables of consecutive groups of at least ``part_missions`` missions
     (whole chunks; the last group may be smaller) in mission-id order as soon as a group is solved, each sorted as
     :func:`merge_results` sorts: their concatenation is :func:`solve_missions`' tables, and memory holds one group
-    (plus the chunks the workers run ahead), not all of them."""
+    (plus the chunks the workers run ahead), not all of them. ``baselines``: the mission ids (the test split) whose
+    rejected plan is kept in every table (:func:`plan_tables`)."""
+    baselines = frozenset(int(b) for b in baselines)
     chunks = _chunks(sorted(missions, key=lambda m: m.mission_id), chunk_size)
     group, n = [], 0
-    for ch, res in zip(chunks, imap_chunks(solve_chunk, chunks, config, root_seed, rate_hz, n_jobs=n_jobs,
+    for ch, res in zip(chunks, imap_chunks(solve_chunk, chunks, config, root_seed, rate_hz, baselines, n_jobs=n_jobs,
                                            backend=backend, dask_scheduler=dask_scheduler, desc="expert",
                                            progress=progress)):
         group.append(res)

@@ -16,6 +16,22 @@ from pipeline.scenarios import MissionInstance
 
 FLAG_PENALTY = 1e7  # added to J_GA–RF per UAV that did not complete its route in simulation
 
+# The repair ladder (docs/design.md, "Separation is a guarantee"): when the chosen flight keeps a pair closer than
+# d_min, enters an obstacle inflated by d_min_obs or leaves a UAV unfinished, every elite plan is flown again under
+# each variant (name, field gains multiplied, launch spacing in d_min / v) and the lowest-J safe flight wins; with
+# no safe flight the plan is rejected (no demonstration). Ordered from the mildest change to the strongest.
+REPAIR_LADDER: tuple[tuple[str, dict[str, float], float], ...] = (
+    ("spacing 3", {}, 3.0),
+    ("spacing 4", {}, 4.0),
+    ("spacing 6", {}, 6.0),
+    ("buffer x2", {"d_buffer": 2.0}, 2.0),
+    ("buffer x2, spacing 4", {"d_buffer": 2.0}, 4.0),
+    ("repulsion x3", {"eta_obs": 3.0, "eta_uav": 3.0, "d_buffer": 2.0}, 2.0),
+    ("repulsion x3, spacing 4", {"eta_obs": 3.0, "eta_uav": 3.0, "d_buffer": 2.0}, 4.0),
+    ("repulsion x3, spacing 6", {"eta_obs": 3.0, "eta_uav": 3.0, "d_buffer": 2.0}, 6.0),
+)
+LAUNCH_SPACING = 2.0   # default launch spacing of the RF flight [d_min / v]
+
 
 @dataclass(frozen=True)
 class PlanCosts:
@@ -33,6 +49,10 @@ class PlanCosts:
     min_sep: float                # minimum inter-UAV distance in the RF flight [m] (inf without RF)
     min_obs_clear: float          # minimum obstacle clearance in the RF flight [m] (inf without RF)
     n_flagged: int                # UAVs that did not complete their route in simulation
+    safety: str = "ok"            # ok | repaired (a REPAIR_LADDER flight) | rejected (no safe flight found)
+    repair: str = ""              # the ladder variant that was flown ("" unrepaired; "elite" another elite plan)
+    j_before: float | None = None         # repaired: J_GA-RF of the unsafe flight first chosen (None otherwise)
+    makespan_before: float | None = None  # ... and its makespan [s]
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -68,6 +88,21 @@ def _routes_from(perm: np.ndarray, sizes: np.ndarray) -> list[list[int]]:
         out.append([int(x) for x in perm[p:p + s]])
         p += s
     return out
+
+
+def is_safe(res: RFResult, instance: MissionInstance) -> bool:
+    """An RF flight keeps every airborne pair at least d_min apart, every UAV at least d_min_obs from every obstacle
+    boundary (over every step: :func:`~pipeline.expert.rf.swept_safety`) and completes."""
+    return res.min_sep >= instance.d_min and res.min_obs_clear >= instance.d_min_obs and not res.flagged
+
+
+@dataclass
+class _Flight:
+    j: float                      # J_GA-RF of the flight
+    elite: int                    # index of the elite plan
+    routes: list
+    res: RFResult
+    repair: str = ""
 
 
 def _check_instance(instance: MissionInstance, config: ExpertConfig, Q: int) -> None:
@@ -119,23 +154,49 @@ class ExpertPlanner:
                     time_budget_s=cfg.time_budget_s, tournament_k=cfg.tournament, p_mutation=cfg.p_mutation,
                     p_ls=cfg.p_ls, n_elite=cfg.n_elite, n_return=cfg.rf_k if cfg.rf else 1, perm0=perm0,
                     granular=cfg.granular)
-        best_i, best_rf, best_j = 0, None, np.inf
+        safety = "ok"
         if cfg.rf:
-            for i in range(len(ga.fitness)):
-                routes = _canonical(_routes_from(ga.perms[i], ga.sizes[i]), instance)
-                res = simulate_rf(instance, routes, cfg, rng)
-                j = (ga.fitness[i] + cfg.mu_uav * res.j_uav + cfg.mu_obs_rf * res.j_obs
-                     + FLAG_PENALTY * len(res.flagged))
-                if j < best_j:
-                    best_i, best_rf, best_j = i, (routes, res), j
-            routes, res = best_rf
+            elites = [_canonical(_routes_from(ga.perms[i], ga.sizes[i]), instance) for i in range(len(ga.fitness))]
+            flights = [self._fly(instance, ga.fitness[i], i, r, cfg, LAUNCH_SPACING, rng, "")
+                       for i, r in enumerate(elites)]
+            best = first = min(flights, key=lambda f: f.j)          # the first of equal J (the GA's order)
+            if cfg.repair and not is_safe(best.res, instance):
+                best, safety = self._repair(instance, ga.fitness, elites, flights, rng)
+            best_i, routes, res, best_j = best.elite, best.routes, best.res, best.j
         else:
-            routes, res = _canonical(_routes_from(ga.perms[0], ga.sizes[0]), instance), None
+            best_i, routes, res = 0, _canonical(_routes_from(ga.perms[0], ga.sizes[0]), instance), None
             best_j = float(ga.fitness[0])
         costs = self.costs(instance, routes, D, C, res, float(best_j))
+        if res is not None:
+            costs = dataclasses.replace(costs, safety=safety, repair=best.repair)
+            if safety == "repaired":
+                costs = dataclasses.replace(costs, j_before=float(first.j), makespan_before=float(first.res.makespan))
         return Plan(routes=routes, costs=costs, trajectories=res.trajectories if res else None,
                     solve_s=time.perf_counter() - t0, fitness=float(ga.fitness[best_i]), generations=ga.generations,
                     budget_hit=ga.budget_hit, flagged=list(res.flagged) if res else [])
+
+    def _fly(self, instance: MissionInstance, fitness: float, i: int, routes: list, cfg: ExpertConfig,
+             spacing: float, rng: np.random.Generator, repair: str) -> _Flight:
+        res = simulate_rf(instance, routes, cfg, rng, launch_spacing=spacing)
+        j = fitness + self.config.mu_uav * res.j_uav + self.config.mu_obs_rf * res.j_obs + FLAG_PENALTY * len(
+            res.flagged)
+        return _Flight(float(j), i, routes, res, repair)
+
+    def _repair(self, instance: MissionInstance, fitness: np.ndarray, elites: list, flights: list[_Flight],
+                rng: np.random.Generator) -> tuple[_Flight, str]:
+        """The lowest-J safe flight among the elite plans flown as they are and under every :data:`REPAIR_LADDER`
+        variant ("repaired"), or the unsafe best flight ("rejected") when none is safe."""
+        cfg = self.config
+        safe = [dataclasses.replace(f, repair="elite") for f in flights if is_safe(f.res, instance)]
+        for name, gains, spacing in REPAIR_LADDER:
+            vcfg = dataclasses.replace(cfg, **{k: getattr(cfg, k) * g for k, g in gains.items()})
+            for i, r in enumerate(elites):
+                f = self._fly(instance, fitness[i], i, r, vcfg, spacing, rng, name)
+                if is_safe(f.res, instance):
+                    safe.append(f)
+        if not safe:
+            return min(flights, key=lambda f: f.j), "rejected"
+        return min(safe, key=lambda f: f.j), "repaired"
 
     def costs(self, instance: MissionInstance, routes: list[list[int]], D: np.ndarray, C: np.ndarray,
               res: RFResult | None, j_total: float) -> PlanCosts:

@@ -58,6 +58,7 @@ from pipeline.control.field import (  # noqa: F401
     obstacle_push,
     pair_push,
 )
+from pipeline.geometry import swept_clearance, swept_separation
 
 REC = 10  # recorded channels: x y z vx vy vz leg u_att u_rep status
 
@@ -102,8 +103,6 @@ def _simulate(wps, n_wp, depot, static, dynamic, launch, deadline, par, noise, n
             status[q] = 4
     J_uav = 0.0
     J_obs = 0.0
-    min_sep = np.inf
-    min_clear = np.inf
     push = np.zeros((Q, 3))
     urep = np.zeros(Q)
     uatt = np.zeros(Q)
@@ -141,8 +140,6 @@ def _simulate(wps, n_wp, depot, static, dynamic, launch, deadline, par, noise, n
                     r, ovx, ovy = dynamic[oo, 2], dynamic[oo, 3], dynamic[oo, 4]
                 px, py, ur, clear = obstacle_push(px, py, ur, pos[q, 0], pos[q, 1], vel[q, 0], vel[q, 1], ex, ey, d,
                                                   cx, cy, r, ovx, ovy, o < static.shape[0], par, K)
-                if clear < min_clear:
-                    min_clear = clear
                 if clear < d_min_obs:
                     J_obs += clearance_penalty(clear, d_min_obs, dt)
             push[q, 0], push[q, 1], urep[q] = px, py, ur
@@ -161,8 +158,6 @@ def _simulate(wps, n_wp, depot, static, dynamic, launch, deadline, par, noise, n
                     continue
                 dist, cx, cy, fx, fy, u = pair_push(pos[i, 0] - pos[j, 0], pos[i, 1] - pos[j, 1], pos[i, 2] - pos[j, 2],
                                                     vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], par, K)
-                if dist < min_sep:
-                    min_sep = dist
                 if dist < d_min:
                     J_uav += separation_penalty(dist, d_min, dt)
                 if cx != 0.0 or cy != 0.0:
@@ -229,7 +224,7 @@ def _simulate(wps, n_wp, depot, static, dynamic, launch, deadline, par, noise, n
         steps = s + 1
         if not any_active:
             break
-    return rec[:steps], steps, status, done_t, J_uav, J_obs, min_sep, min_clear
+    return rec[:steps], steps, status, done_t, J_uav, J_obs
 
 
 @dataclass
@@ -237,15 +232,46 @@ class RFResult:
     trajectories: list            # per UAV: dict of arrays t, x, y, z, vx, vy, vz, leg, u_att, u_rep (None if unused)
     j_uav: float
     j_obs: float
-    min_sep: float                # over airborne pairs outside the depot pad (inf if never two)
-    min_obs_clear: float          # minimum clearance to any obstacle boundary (inf without obstacles)
+    min_sep: float                # closest approach of airborne pairs outside the depot pad, over every step (inf if
+                                  # never two): the exact minimum of the piecewise-linear flight, not only at samples
+    min_obs_clear: float          # minimum clearance to any obstacle boundary over every step (inf without obstacles)
     makespan: float               # time the last UAV lands [s] (inf if a UAV is flagged)
     flagged: list                 # UAV ids that did not complete
     done_t: np.ndarray
 
 
-def simulate_rf(instance, routes, config, rng: np.random.Generator | None = None) -> RFResult:
-    """Fly ``routes`` (list per UAV of target ids 1..N, depot implicit) on ``instance`` with the RF law.
+def swept_safety(rec: np.ndarray, depot: np.ndarray, static: np.ndarray, dynamic: np.ndarray, dt: float,
+                 depot_radius: float) -> tuple[float, float]:
+    """(minimum separation, minimum obstacle clearance) of a recorded RF flight over every step, exactly: a UAV moves
+    linearly within a step (explicit Euler), from its recorded position at the previous step (the depot before the
+    first) to the one at this step, during which it flies when its recorded status is 1. A pair counts while both
+    fly and both are outside the depot pad at the start or at the end of the step."""
+    steps, Q = rec.shape[0], rec.shape[1]
+    if steps == 0:
+        return float("inf"), float("inf")
+    p1 = rec[:, :, 0:3]
+    p0 = np.concatenate([np.broadcast_to(depot, (1, Q, 3)), p1[:-1]], axis=0)
+    fly = rec[:, :, 9] == 1
+    t0 = (np.arange(steps) * dt)[:, None]
+    clear = swept_clearance(p0[fly], p1[fly], np.broadcast_to(t0, fly.shape)[fly],
+                            np.broadcast_to(t0 + dt, fly.shape)[fly], static, dynamic)
+    min_clear = float(clear.min()) if clear.size else float("inf")
+    out0 = np.hypot(p0[..., 0] - depot[0], p0[..., 1] - depot[1]) >= depot_radius
+    out1 = np.hypot(p1[..., 0] - depot[0], p1[..., 1] - depot[1]) >= depot_radius
+    rows = np.flatnonzero(fly.sum(axis=1) >= 2)
+    if len(rows) == 0:
+        return float("inf"), min_clear
+    sep = swept_separation(p0[rows], p1[rows])
+    both = fly[rows, :, None] & fly[rows, None, :]
+    pad = (out0[rows, :, None] & out0[rows, None, :]) | (out1[rows, :, None] & out1[rows, None, :])
+    sep = np.where(both & pad, sep, np.inf)
+    return float(sep.min()), min_clear
+
+
+def simulate_rf(instance, routes, config, rng: np.random.Generator | None = None, *,
+                launch_spacing: float = 2.0) -> RFResult:
+    """Fly ``routes`` (list per UAV of target ids 1..N, depot implicit) on ``instance`` with the RF law; the used
+    UAVs launch ``launch_spacing`` × d_min / v apart.
 
     The simulator is deterministic unless ``cfg.rf_noise`` > 0, in which case white velocity noise of that
     standard deviation [m/s] is drawn from ``rng`` (required then)."""
@@ -270,7 +296,7 @@ def simulate_rf(instance, routes, config, rng: np.random.Generator | None = None
         path = np.vstack([instance.depot[None], pts])
         nominal[q] = (np.linalg.norm(np.diff(path, axis=0), axis=1).sum() / instance.cruise_speed
                       + config.service_s * len(r))
-    stagger = 2.0 * instance.d_min / instance.cruise_speed
+    stagger = launch_spacing * instance.d_min / instance.cruise_speed
     launch = np.zeros(Q)
     rank = 0
     for q in range(Q):
@@ -291,9 +317,11 @@ def simulate_rf(instance, routes, config, rng: np.random.Generator | None = None
         noise = np.zeros((n_steps, Q, 3))
     dyn = instance.dynamic_obstacles if len(instance.dynamic_obstacles) else np.zeros((0, 5))
     sta = instance.static_obstacles if len(instance.static_obstacles) else np.zeros((0, 3))
-    rec, steps, status, done_t, j_uav, j_obs, min_sep, min_clear = _simulate(
-        wps, n_wp, np.asarray(instance.depot, float), np.ascontiguousarray(sta, dtype=np.float64),
-        np.ascontiguousarray(dyn, dtype=np.float64), launch, deadline, par, noise, n_steps)
+    depot = np.asarray(instance.depot, float)
+    sta, dyn = np.ascontiguousarray(sta, dtype=np.float64), np.ascontiguousarray(dyn, dtype=np.float64)
+    rec, steps, status, done_t, j_uav, j_obs = _simulate(wps, n_wp, depot, sta, dyn, launch, deadline, par, noise,
+                                                         n_steps)
+    min_sep, min_clear = swept_safety(rec, depot, sta, dyn, config.dt, config.depot_radius)
     t = np.arange(steps) * config.dt
     trajs = []
     for q in range(Q):

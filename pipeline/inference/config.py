@@ -90,6 +90,13 @@ class MotionLevelConfig:
     g_max: float = param(2.0, gt=0,
                          doc="largest repulsion gain: letters' gains follow the rank of their mean ρ, 0 … g_max")
     v_min: float = param(2.0, ge=0, doc="slowest commanded speed of a letter [m/s]")
+    shield: bool = param(True, doc="safety shield on every command (pipeline.control.shield): the approach speed "
+                                   "towards each obstacle and UAV is limited to what stops within the gap")
+    shield_brake: float = param(2.0, gt=0, doc="shield: braking deceleration assumed [m/s²] (below a_max: slack "
+                                               "for the lag, the noise and the acceleration limit)")
+    shield_margin: float = param(2.0, ge=0, doc="shield: margin beyond d_min / d_min_obs [m]")
+    shield_k_sigma: float = param(3.0, ge=0, doc="shield: the gap is also reduced by k position std of each "
+                                                 "estimate")
 
     def __post_init__(self):
         check(self)

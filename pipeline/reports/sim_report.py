@@ -14,7 +14,7 @@ from pipeline.control.context import MotionContext
 from pipeline.control.decision import Decision, LevelRecord
 from pipeline.control.simulator import DELTA_TOL, ref_point
 from pipeline.evaluation.simulated import mission_seed, new_target_for
-from pipeline.evaluation.summary import Headline
+from pipeline.evaluation.summary import Headline, upper_bound
 from pipeline.geometry import clearance
 from pipeline.reports.ablation_report import level_sentence
 from pipeline.reports.common import PLANNER_LABELS
@@ -271,6 +271,41 @@ BY_N_HEADER = ["N", "planner", "completion [s]", "distance [m]", "division ARI",
                "violation [s]", "closed-loop makespan [s]"]
 
 
+SAFETY_HEADER = ["flights of", "flights", "separation violations (95 % UB)", "obstacle entries (95 % UB)",
+                 "min separation [m]", "min clearance [m]"]
+
+
+def _pct(x) -> str:
+    return "–" if x is None else f"{100 * x:.2f} %"
+
+
+def safety_rows(safety: dict, costs: pl.DataFrame, missions: dict[int, MissionInstance]) -> list[list[str]]:
+    """The safety table: every closed-loop flight per planner and filter (reports/eval/compare.json ``safety``),
+    then the expert's RF demonstrations that were kept after repair-or-reject (the ``costs`` table; each mission's
+    d_min and d_min_obs)."""
+    rows = []
+    for key, r in safety.items():
+        name, filt = key.split("/")
+        label = PLANNER_LABELS.get(name, name) + (f" ({filt.upper()})" if name == "proposed" else "")
+        rows.append([label, str(r["flights"]), f"{r['separation_violations']} ({_pct(r['separation_violation_ub95'])})",
+                     f"{r['obstacle_entries']} ({_pct(r['obstacle_entry_ub95'])})", fmt(r["min_separation_m"], 1),
+                     fmt(r["min_clearance_m"], 1)])
+    if costs.height:
+        kept = costs.filter(pl.col("safety") != "rejected")
+        ids = kept["mission_id"].to_list()
+        d_min = np.array([missions[i].d_min for i in ids])
+        d_obs = np.array([missions[i].d_min_obs for i in ids])
+        sep = int((kept["min_sep"].to_numpy() < d_min).sum())
+        obs = int((kept["min_obs_clear"].to_numpy() < d_obs).sum())
+        n = kept.height
+        label = (f"GA–RF demonstrations ({int((costs['safety'] == 'repaired').sum())} repaired, "
+                 f"{int((costs['safety'] == 'rejected').sum())} rejected)")
+        rows.append([label, str(n), f"{sep} ({_pct(upper_bound(sep, n))})", f"{obs} ({_pct(upper_bound(obs, n))})",
+                     fmt(float(kept["min_sep"].min()) if n else None, 1),
+                     fmt(float(kept["min_obs_clear"].min()) if n else None, 1)])
+    return rows
+
+
 def sim_section(inp: SimReportInputs) -> tuple[list[Table], list[Figure]]:
     """(tables, figures) of the simulated evaluation (the ablations and the real flights are their own sections)."""
     p, ev, ms = inp.params, inp.params.evaluate_sim, inp.missions
@@ -300,6 +335,14 @@ def sim_section(inp: SimReportInputs) -> tuple[list[Table], list[Figure]]:
         Table("By number of targets", BY_N_HEADER, by_n_rows(inp.summary, list(BY_N_METRICS), ev.planners),
               note="Means per N bucket (min sep: mean of each flight's minimum); 95 % intervals in "
                    "reports/eval/summary.json and the figures."),
+        Table("Safety: every closed-loop flight and every demonstration", SAFETY_HEADER,
+              safety_rows(inp.compare.get("safety", {}), inp.demo_costs, ms),
+              note=f"Closed loop: the proposed planner flies {ev.closed_loop_proposed} missions with each filter, the "
+                   f"baselines the {ev.closed_loop} shared ones. A separation violation is a pair of airborne UAVs "
+                   "outside the depot pad closer than d_min, an obstacle entry a UAV closer than d_min_obs to an "
+                   "obstacle boundary, both over the whole step, not only at the samples. UB: one-sided 95 % "
+                   "Clopper–Pearson bound on the rate per flight. Demonstrations: the expert's RF flights after "
+                   "repair-or-reject (a rejected plan is no demonstration)."),
     ]
     return tables, figs
 

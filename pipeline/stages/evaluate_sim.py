@@ -12,6 +12,7 @@ Writes its declared outs: data/eval/{sim_runs,sim_flights,sim_logs}.parquet, rep
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 import polars as pl
@@ -28,6 +29,7 @@ from pipeline.evaluation.summary import (
     new_target_delta,
     planner_row,
     plot_tables,
+    safety,
 )
 from pipeline.io import read_table, write_json, write_table, write_text
 from pipeline.scenarios import missions_from_tables
@@ -48,12 +50,15 @@ def main() -> None:
     out = evaluate(test, pset, cfg, progress=not progress_disabled())
     write_table(out.plans, io.out("sim_runs.parquet"), "sim_runs")
     write_table(out.flights, io.out("sim_flights.parquet"), "sim_flights")
+    every = out.flights                                   # with the proposed planner's larger safety sample
+    out = dataclasses.replace(out, flights=every.filter(pl.col("shared")))   # the comparisons: same missions
     write_table(out.logs, io.out("sim_logs.parquet"), "sim_log")
     for name, path, filt in metric_files(cfg.planners, cfg.filters):
         write_json(planner_row(out.plans, out.flights, name, filt), io.out(path))
     write_json(headline(out.plans, out.flights).to_json(), io.out("eval/headline.json"))
     write_json({"planners": compare(out.plans, out.flights),
-                "new_target": new_target_delta(out.plans, out.flights)}, io.out("eval/compare.json"))
+                "new_target": new_target_delta(out.plans, out.flights), "safety": safety(every)},
+               io.out("eval/compare.json"))
     tables = plot_tables(out.plans, out.flights, out.timings, cfg.filters[0])
     summary = {}
     for name, (table, column, label) in PLOT_METRICS.items():

@@ -33,7 +33,7 @@ def main() -> None:
         for out in solve_parts(missions, cfg.planner, cfg.seed, part_missions=cfg.part_missions,
                                rate_hz=cfg.traj_rate_hz, n_jobs=cfg.n_jobs, backend=cfg.backend,
                                dask_scheduler=cfg.dask_scheduler, chunk_size=cfg.chunk_size,
-                               progress=not progress_disabled()):
+                               progress=not progress_disabled(), baselines=[m.mission_id for m in test]):
             for n in names:
                 parts[n].write(out[n])
                 kept[n].append(out[n] if n == "costs" else out[n].filter(pl.col("mission_id").is_in(ex_ids)))
@@ -42,8 +42,9 @@ def main() -> None:
     write_table(ex["timings"], TIMINGS / "expert_solve.parquet", "timings")  # wall clock: untracked
     c = ex["costs"]
     demonstrations_figure(examples, ex["plans"], ex["trajectories"], c, io.out("expert_demonstrations.png"))
-    logging.info("mean UAVs used %.2f, flagged UAVs %d, min separation %.1f m", c["n_uavs_used"].mean(),
-                 c["n_flagged"].sum(), c["min_sep"].min())
+    logging.info("mean UAVs used %.2f, flagged UAVs %d, min separation %.1f m; plans repaired %d, rejected %d",
+                 c["n_uavs_used"].mean(), c["n_flagged"].sum(), c["min_sep"].min(),
+                 (c["safety"] == "repaired").sum(), (c["safety"] == "rejected").sum())
 
 if __name__ == "__main__":
     main()

@@ -43,7 +43,7 @@ def main() -> None:
     sim = SimReportInputs(
         params=p, missions={m.mission_id: m for m in missions_from_tables(tabs["missions"], tabs["targets"],
                                                                           tabs["obstacles"])},
-        flights=read_table(io.dep("sim_flights.parquet"), "sim_flights"),
+        flights=read_table(io.dep("sim_flights.parquet"), "sim_flights").filter(pl.col("shared")),
         logs=read_table(io.dep("sim_logs.parquet"), "sim_log"), headline=head, summary=js["summary"],
         compare=js["compare"], demo_plans=demo["plans"], demo_costs=demo["costs"],
         trajectories=lambda mid: scan_table(io.dep("demos/trajectories"), "trajectories")

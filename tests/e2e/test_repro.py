@@ -345,3 +345,12 @@ def test_a_real_mavlink_log_and_a_real_mocap_table_through_both_stages(dropped_i
     assert synthetic and rows                                       # synthetic experiments are reported apart:
     assert not any(f"| {k} |" in ln for ln in rows for k in synthetic)   # none is a row of the real table
     assert all(any(f"| {k} |" in ln for ln in rows) for k, e in real_json.items() if not e.get("synthetic"))
+
+
+def test_demonstrations_and_closed_loop_flights_are_safe(reproduced):
+    """Issue 24 §2 on the smoke run: no kept demonstration below d_min or inside an inflated obstacle, no rejected
+    plan among the demonstrations, and the proposed planner's closed-loop flights violate neither."""
+    from tests.safety_checks import check_run
+
+    repo, _, _ = reproduced
+    print(check_run(repo, min_flights=3))

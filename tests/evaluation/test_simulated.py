@@ -23,6 +23,8 @@ from pipeline.evaluation.summary import (
     metric_files,
     planner_row,
     plot_tables,
+    safety,
+    upper_bound,
     with_ratios,
 )
 from pipeline.expert.config import ExpertConfig
@@ -41,6 +43,7 @@ def evaluated(small_world, small_paths):
     cfg = EvaluationConfig(
         n_missions=6,
         closed_loop=2,
+        closed_loop_proposed=3,
         new_target_share=0.5,
         pyvrp_iterations=100,
         ortools_solutions=5,
@@ -60,7 +63,18 @@ def test_tables_are_complete_and_valid(evaluated):
     validate(out.logs.to_arrow(), "sim_log")
     assert plans.filter(pl.col("phase") == "plan").height == 6 * len(cfg.planners)
     assert plans.filter(pl.col("phase") == "new_target").height == 3 * len(cfg.planners)
-    assert flights.height == 2 * (len(cfg.planners) + len(cfg.filters) - 1)
+    shared = flights.filter(pl.col("shared"))
+    assert shared.height == 2 * (len(cfg.planners) + len(cfg.filters) - 1)
+    # the proposed planner's safety sample: one more mission, with every filter, and no baseline on it
+    extra = flights.filter(~pl.col("shared"))
+    assert extra["planner"].unique().to_list() == ["proposed"] and extra.height == len(cfg.filters)
+    assert extra["mission_id"].n_unique() == 1 and extra["mission_id"][0] not in shared["mission_id"].to_list()
+    assert (flights["sep_violated"] == (flights["min_sep"] < 20.0)).all()
+    assert (flights["obs_entered"] == (flights["min_obs_clear"] < 10.0)).all()
+    sf = safety(flights)
+    assert sf["proposed/ekf"]["flights"] == 3 and sf["ga_rf/ekf"]["flights"] == 2
+    assert sf["proposed/ekf"]["separation_violation_ub95"] == pytest.approx(
+        upper_bound(sf["proposed/ekf"]["separation_violations"], 3))
     exp = plans.filter((pl.col("planner") == "ga_rf") & (pl.col("phase") == "plan"))
     assert np.allclose(exp["division_ari"], 1.0) and np.allclose(exp["order_tau"], 1.0)  # the expert vs itself
     assert (flights["n_flagged"] == 0).all() and (flights["inside_obstacle_s"] == 0).all()
@@ -145,3 +159,13 @@ def test_the_reports_closest_approach_decision_has_its_candidates_built(evaluate
     assert table is not None and table.height and "from an obstacle" in title
     assert table["word"].dtype == pl.Utf8 and set(table["word"]) <= set(planner.motion.words)
     assert table["q_map"].dtype == pl.Float64 and table["q_map"].is_between(0, 1).all()
+
+
+def test_upper_bound_is_clopper_pearson():
+    assert upper_bound(0, 200) == pytest.approx(1 - 0.05 ** (1 / 200))          # 1.49 %: the "rule of three" / n
+    assert upper_bound(0, 400) == pytest.approx(1 - 0.05 ** (1 / 400))
+    assert upper_bound(5, 5) == 1.0 and upper_bound(0, 0) is None
+    # k events: the rate p at which P(X <= k) = 5 %, X ~ Binomial(n, p)
+    from scipy.stats import binom
+    ub = upper_bound(3, 100)
+    assert binom.cdf(3, 100, ub) == pytest.approx(0.05, abs=1e-9)
