@@ -606,7 +606,11 @@ stages:
     - pipeline/control
     - pipeline/dispatch.py
     - pipeline/errors.py
-    - pipeline/evaluation
+    - pipeline/evaluation/__init__.py
+    - pipeline/evaluation/claims.py
+    - pipeline/evaluation/metrics.py
+    - pipeline/evaluation/simulated.py
+    - pipeline/evaluation/summary.py
     - pipeline/expert
     - pipeline/geometry.py
     - pipeline/inference

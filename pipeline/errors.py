@@ -22,6 +22,10 @@ class ManifestError(PipelineError, ValueError):
     """An experiment manifest is malformed, escapes its folder or names a missing file."""
 
 
+class UnreachableTargetError(PipelineError, ValueError):
+    """A new target lies where no UAV may fly (inside a static obstacle inflated by d_min_obs): refused."""
+
+
 class MissionFileError(PipelineError, ValueError):
     """A mission file (JSON/YAML: depot, targets, obstacles) is malformed; names the file and the key."""
 

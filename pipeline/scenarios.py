@@ -9,6 +9,7 @@ import numpy as np
 import polars as pl
 
 from pipeline.config import check, param
+from pipeline.errors import UnreachableTargetError
 
 __all__ = ["MissionInstance", "ScenarioConfig", "generate_missions", "read_tsplib", "read_mission_file",
            "missions_to_tables", "missions_from_tables"]
@@ -133,6 +134,14 @@ class MissionInstance:
             p = np.r_[p, self.altitude]
         if p.size != 3 or not all(math.isfinite(v) for v in p.tolist()):
             raise ValueError(f"new target: expected finite (x, y) or (x, y, z), got {xyz!r}")
+        so = self.static_obstacles
+        for o in range(len(so)):
+            d = math.hypot(p[0] - so[o, 0], p[1] - so[o, 1])
+            if d < so[o, 2] + self.d_min_obs:
+                raise UnreachableTargetError(
+                    f"new target at ({p[0]:.1f}, {p[1]:.1f}) lies within static obstacle {o} inflated by d_min_obs="
+                    f"{self.d_min_obs:g} m (distance to its centre {d:.1f} m, radius {so[o, 2]:.1f} m): refused, "
+                    "no UAV may fly there")
         out = object.__new__(MissionInstance)
         out.__dict__.update(self.__dict__)
         t = np.concatenate((self.targets, p[None, :]))

@@ -39,11 +39,13 @@ from pipeline.control.decision import Decision, OnlinePlanner
 from pipeline.control.field import R_DEPOT, R_DMIN, R_DSAT, R_KATT, R_VMAX, field_at
 from pipeline.control.filters import FilterConfig, LagModel, make_filter, measurement_noise
 from pipeline.control.shield import shield
+from pipeline.errors import UnreachableTargetError
 from pipeline.geometry import swept_clearance, swept_separation
 from pipeline.scenarios import MissionInstance
 from pipeline.schemas import polars_schema
 
-__all__ = ["SimConfig", "NewTarget", "SimResult", "Simulator", "Status", "simulate", "ref_point", "SIM_LOG_COLUMNS"]
+__all__ = ["SimConfig", "NewTarget", "SensorFault", "SimResult", "Simulator", "Status", "simulate", "ref_point",
+           "SIM_LOG_COLUMNS", "RECOVERY_S"]
 
 
 @dataclass(frozen=True)
@@ -68,6 +70,26 @@ class SimConfig:
 class NewTarget:
     t: float                    # time the target appears [s]
     xyz: tuple                  # its position (x, y[, z])
+
+
+@dataclass(frozen=True)
+class SensorFault:
+    """A scripted sensor fault from ``t0`` to ``t1`` [s] on UAV ``uav`` (None: every UAV): ``dropout`` (no
+    measurement: the filter only predicts), ``stuck`` (the measurement of the fault's first tick, repeated) or
+    ``heavy_tails`` (Student-t noise with ``nu`` degrees of freedom at the filter's noise scale, whatever the filter
+    assumes; nu = 2 has no finite variance)."""
+
+    kind: Literal["dropout", "stuck", "heavy_tails"]
+    t0: float
+    t1: float
+    uav: int | None = None
+    nu: float = 2.0
+
+    def active(self, t: float, q: int) -> bool:
+        return self.t0 <= t < self.t1 and (self.uav is None or self.uav == q)
+
+
+RECOVERY_S = 5.0   # s after a fault during which the filter is not counted as consistent (NEES) yet
 
 
 # the per-tick log's columns (table ``sim_log`` without its mission_id and planner: pipeline/schemas.py)
@@ -102,6 +124,9 @@ class SimResult(Generic[D]):
     delta_pre: float = float("nan")   # mean motion Δ of the decisions in the 30 s before the first new target
     delta_post: float = float("nan")  # ... in the 15 s after it
     delta_late: float = float("nan")  # ... from 30 s to 90 s after it
+    nees_mean: float = float("nan")   # mean position NEES (x̂ − x)ᵀ P⁻¹ (x̂ − x) after each update, over the ticks and
+    nees_n: int = 0                   # UAVs free of sensor faults (and RECOVERY_S after one); and how many there were
+    refused: tuple = ()               # new targets refused (UnreachableTargetError), with their messages
 
     def log_table(self, mission_id: int, planner: str) -> pl.DataFrame:
         """The per-tick log as the ``sim_log`` table (write it with ``pipeline.io.write_table(.., "sim_log")``)."""
@@ -182,6 +207,8 @@ class LoopStats:
     n_scored: int = 0
     dec_t: list = field(default_factory=list)
     dec_d: list = field(default_factory=list)
+    nees_sum: float = 0.0
+    nees_n: int = 0
 
 
 class Simulator:
@@ -190,10 +217,11 @@ class Simulator:
     statistics on the truth and advances the waypoints on the estimates."""
 
     def __init__(self, instance: MissionInstance, planner: OnlinePlanner, config: SimConfig,
-                 filter_config: FilterConfig, rng: np.random.Generator, events: Sequence[NewTarget] = (),
+                 filter_config: FilterConfig, rng: np.random.Generator, events: Sequence[NewTarget | SensorFault] = (),
                  motion_period_s: float = 1.0, motion_horizon_s: float = 3.0, par: np.ndarray | None = None):
         self.planner, self.cfg, self.fcfg, self.rng = planner, config, filter_config, rng
-        self.events = list(events)
+        self.events = [e for e in events if isinstance(e, NewTarget)]
+        self.faults = [e for e in events if isinstance(e, SensorFault)]
         self.motion_period_s, self.motion_horizon_s = motion_period_s, motion_horizon_s
         self.par = planner.field_params(instance) if par is None else par
         self.instance = instance
@@ -218,6 +246,8 @@ class Simulator:
         self.stats = LoopStats()
         self.pending = sorted(self.events, key=lambda e: e.t)
         self.rows: list[tuple] = []
+        self.refused: list[tuple] = []
+        self.stuck: dict[int, np.ndarray] = {}
         self.t_event = min((e.t for e in self.events), default=math.nan)
         t, step = 0.0, 0
         while t <= s.t_end:
@@ -227,7 +257,7 @@ class Simulator:
             air = np.flatnonzero(s.status == Status.FLYING)
             if len(air) == 0 and not np.any(s.status == Status.WAITING) and not self.pending:
                 break
-            est = self._sense(air)
+            est = self._sense(t, air)
             U = self._control(t, air, est)
             self._step(air, U)
             self._safety(t, air)
@@ -272,7 +302,11 @@ class Simulator:
         while self.pending and self.pending[0].t <= t:
             ev = self.pending.pop(0)
             progress = [len(v) for v in s.visited]
-            self.decision = self.planner.on_new_target(self.decision, self.inst, ev.xyz, visited=progress)
+            try:
+                self.decision = self.planner.on_new_target(self.decision, self.inst, ev.xyz, visited=progress)
+            except UnreachableTargetError as err:       # a clear, typed refusal: the mission goes on unchanged
+                self.refused.append((ev, str(err)))
+                continue
             self._set_instance(self.decision.instance)
             done_ids = {t for v in s.visited for t in v}
             for q in range(len(s.routes)):
@@ -300,15 +334,30 @@ class Simulator:
                 x0 = np.r_[self.depot, 0.0, 0.0, 0.0]
                 s.filters[q] = make_filter(self.fcfg.kind, self.fcfg, x0, rng=self.rng, model=self.model)
 
-    def _sense(self, air: np.ndarray) -> np.ndarray:
-        """Each airborne UAV measures its true position (the filter config's noise); its filter updates."""
+    def _sense(self, t: float, air: np.ndarray) -> np.ndarray:
+        """Each airborne UAV measures its true position (the filter config's noise, or a scripted
+        :class:`SensorFault`); its filter updates (not during a dropout). The position NEES of every update outside
+        the faults (and RECOVERY_S after one) is accumulated."""
         s, st = self.s, self.stats
         est = np.zeros((len(s.routes), 6))
         truth = np.hstack([s.pos[air], s.vel[air]])[:, : self.fcfg.dim_z]
         Z = truth + measurement_noise(self.fcfg, self.rng, len(air))
         for i, q in enumerate(air):
-            s.filters[q].update(Z[i])
+            fault = next((f for f in self.faults if f.active(t, q)), None)
+            if fault is None:
+                self.stuck.pop(q, None)
+            elif fault.kind == "heavy_tails":
+                Z[i] = truth[i] + self.rng.standard_t(fault.nu, size=self.fcfg.dim_z) * self.fcfg.meas_sigma
+            elif fault.kind == "stuck":
+                Z[i] = self.stuck.setdefault(q, Z[i].copy())
+            if fault is None or fault.kind != "dropout":
+                s.filters[q].update(Z[i])
             est[q] = s.filters[q].x
+            if not any(f.t0 <= t < f.t1 + RECOVERY_S and (f.uav is None or f.uav == q) for f in self.faults):
+                e = est[q, :3] - s.pos[q]
+                P = s.filters[q].P[:3, :3]
+                st.nees_sum += float(e @ np.linalg.solve(P, e))
+                st.nees_n += 1
         e = est[air, :3] - s.pos[air]
         st.err2 += float((e * e).sum())
         r = Z[:, :3] - s.pos[air]
@@ -360,7 +409,8 @@ class Simulator:
                 oth = air[air != q]
                 U[q] = shield(U[q], x[:3], sig[q], t, self.static, self.dynamic, est[oth, :3], est[oth, 3:],
                               sig[oth], self.depot, self.inst.d_min, self.inst.d_min_obs, par[R_DEPOT], par[R_VMAX],
-                              self.fcfg.tau_v, mcfg.shield_brake, mcfg.shield_margin, mcfg.shield_k_sigma)
+                              self.fcfg.tau_v, mcfg.shield_brake, mcfg.shield_margin, mcfg.shield_k_sigma,
+                              k == len(wps) - 1)
         return U
 
     def _field(self, x, goal, t, others):
@@ -476,11 +526,13 @@ class Simulator:
                          rmse_raw=float(math.sqrt(st.raw2 / n)) if n else float("nan"), n_decisions=st.n_dec,
                          motion_delta=st.sum_delta / st.n_dec if st.n_dec else float("nan"), wall_s=wall_s,
                          n_delta_scored=st.n_scored, n_delta_flat=st.n_flat, n_delta_argmin=st.n_arg,
-                         delta_pre=windows[0], delta_post=windows[1], delta_late=windows[2])
+                         delta_pre=windows[0], delta_post=windows[1], delta_late=windows[2],
+                         nees_mean=st.nees_sum / st.nees_n if st.nees_n else float("nan"), nees_n=st.nees_n,
+                         refused=tuple(self.refused))
 
 
 def simulate(instance: MissionInstance, planner: OnlinePlanner, config: SimConfig, filter_config: FilterConfig,
-             rng: np.random.Generator, events: Sequence[NewTarget] = (), motion_period_s: float = 1.0,
+             rng: np.random.Generator, events: Sequence[NewTarget | SensorFault] = (), motion_period_s: float = 1.0,
              motion_horizon_s: float = 3.0, par: np.ndarray | None = None) -> SimResult[Decision]:
     """Fly ``instance`` with ``planner`` to completion (or until every UAV is done or flagged): one
     :class:`Simulator` run."""

@@ -32,6 +32,7 @@ def main() -> None:
         mid: [g["target_id"].to_list() for _, g in grp.sort("uav_id", "seq").group_by("uav_id", maintain_order=True)]
         for (mid,), grp in plans.group_by("mission_id")
     }
+    train_ms = [m for m in train_ms if m.mission_id in routes_of]   # a rejected plan (costs.safety) is no demonstration
     windows = batched_motion_windows(
         key_batches(io.dep("segments_sim.parquet"), "segments", "mission_or_flight_id", columns=SEGMENT_COLUMNS),
         scan_table(io.dep("demos/trajectories"), "trajectories"), plans, tabs["targets"],

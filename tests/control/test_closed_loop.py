@@ -8,33 +8,12 @@ import numpy as np
 import pytest
 
 from pipeline.control.simulator import NewTarget, SimConfig, simulate
+from pipeline.evaluation.stress import FixedRoutes
 from pipeline.inference import Planner
 from pipeline.io import read_table, write_table
 from pipeline.scenarios import MissionInstance
 
 DEPOT = np.array([500.0, 500.0, 200.0])
-
-
-class FixedRoutes:
-    """Given routes; the motion level of a real planner (or none: the simulator's fallback)."""
-
-    def __init__(self, planner: Planner, routes, motion: bool = True):
-        self.planner, self.routes, self.use_motion = planner, routes, motion
-        self.motion = planner.motion
-
-    def plan(self, instance, rng=None):
-        d = self.planner.plan(instance)
-        d.routes = [list(r) for r in self.routes] + [[] for _ in range(instance.n_uavs - len(self.routes))]
-        return d
-
-    def on_new_target(self, *args, **kwargs):  # pragma: no cover - not scripted here
-        raise AssertionError("no event in this scenario")
-
-    def motion_step(self, ctx):
-        return self.planner.motion_step(ctx) if self.use_motion else None
-
-    def field_params(self, instance):
-        return self.planner.field_params(instance)
 
 
 @pytest.fixture(scope="module")

@@ -18,14 +18,15 @@ DEPOT = np.array([0.0, 0.0, 100.0])
 KW = dict(d_min=20.0, d_min_obs=10.0, depot_r=30.0, v_max=18.0, tau=0.8, brake=2.0, margin=2.0, k_sigma=3.0)
 
 
-def _shield(u, p, sigma=0.0, t=0.0, static=NO3, dynamic=NO5, others=None, others_v=None, others_sigma=None, **kw):
+def _shield(u, p, sigma=0.0, t=0.0, static=NO3, dynamic=NO5, others=None, others_v=None, others_sigma=None,
+            landing=False, **kw):
     k = {**KW, **kw}
     others = np.zeros((0, 3)) if others is None else np.asarray(others, float)
     others_v = np.zeros_like(others) if others_v is None else np.asarray(others_v, float)
     others_sigma = np.zeros(len(others)) if others_sigma is None else np.asarray(others_sigma, float)
     return shield(np.asarray(u, float), np.asarray(p, float), sigma, t, np.asarray(static, float).reshape(-1, 3),
                   np.asarray(dynamic, float).reshape(-1, 5), others, others_v, others_sigma, DEPOT, k["d_min"],
-                  k["d_min_obs"], k["depot_r"], k["v_max"], k["tau"], k["brake"], k["margin"], k["k_sigma"])
+                  k["d_min_obs"], k["depot_r"], k["v_max"], k["tau"], k["brake"], k["margin"], k["k_sigma"], landing)
 
 
 @pytest.mark.parametrize("gap", [0.5, 3.0, 12.0, 80.0])
@@ -77,9 +78,14 @@ def test_a_pair_is_limited_relative_to_the_other_and_not_in_the_depot_pad():
     # the other's uncertainty reduces the gap too
     out2 = _shield([10.0, 0.0, 0.0], p, others=other, others_v=[[-10.0, 0.0, 0.0]], others_sigma=[1.0])
     assert out2[0] < out[0]
-    # in the depot pad (the shared take-off area) pairs are exempt, as in the separation statistics
-    pad = _shield([10.0, 0.0, 0.0], [5.0, 0.0, 100.0], others=[[30.0, 0.0, 100.0]], others_v=[[-10.0, 0.0, 0.0]])
-    assert pad.tolist() == [10.0, 0.0, 0.0]
+    # on the depot pad only a landing UAV ignores the others on it; one taking off keeps its distance to one ahead
+    kw = dict(others=[[25.0, 0.0, 100.0]], others_v=[[-10.0, 0.0, 0.0]])
+    assert _shield([10.0, 0.0, 0.0], [5.0, 0.0, 100.0], landing=True, **kw).tolist() == [10.0, 0.0, 0.0]
+    assert _shield([10.0, 0.0, 0.0], [5.0, 0.0, 100.0], landing=False, **kw)[0] < 0.0
+    # ... and a landing UAV on the pad still keeps off one outside it
+    out_far = _shield([10.0, 0.0, 0.0], [5.0, 0.0, 100.0], landing=True, others=[[40.0, 0.0, 100.0]],
+                      others_v=[[-10.0, 0.0, 0.0]])
+    assert out_far[0] < 10.0
 
 
 def test_the_speed_limit_holds_after_a_correction():
