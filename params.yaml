@@ -222,6 +222,7 @@ planner:                 # online active-inference planner (pipeline.inference, 
     buffer: 10.0               # extra margin beyond d_min / d_min_obs that counts as intrusion [m]
     g_max: 2.0                 # largest repulsion gain: letters' gains follow the rank of their mean ρ, 0 … g_max
     v_min: 2.0                 # slowest commanded speed of a letter [m/s]
+    command_speed: cruise      # a letter commands the expert's field at cruise (cruise) or at its observed mean speed (letter: the taper counted twice)
     shield: true               # safety shield on every command: approach speed to each obstacle / UAV limited to what stops in the gap
     shield_brake: 2.0          # shield: braking deceleration assumed [m/s²] (below a_max: slack for lag, noise, limits)
     shield_margin: 2.0         # shield: margin beyond d_min / d_min_obs [m]

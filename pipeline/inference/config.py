@@ -90,6 +90,9 @@ class MotionLevelConfig:
     g_max: float = param(2.0, gt=0,
                          doc="largest repulsion gain: letters' gains follow the rank of their mean ρ, 0 … g_max")
     v_min: float = param(2.0, ge=0, doc="slowest commanded speed of a letter [m/s]")
+    command_speed: Literal["cruise", "letter"] = param(
+        "cruise", doc="a letter commands the expert's field at cruise speed (cruise) or at the letter's observed mean "
+                      "speed (letter: counts the taper and the acceleration limit twice; issue 24 §3)")
     shield: bool = param(True, doc="safety shield on every command (pipeline.control.shield): the approach speed "
                                    "towards each obstacle and UAV is limited to what stops within the gap")
     shield_brake: float = param(2.0, gt=0, doc="shield: braking deceleration assumed [m/s²] (below a_max: slack "

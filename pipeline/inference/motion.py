@@ -5,8 +5,13 @@ features of the expert windows it labels, kept by the world model — gives a sp
 ``v_min``) and a repulsion gain g_ℓ. Because ρ is heavy-tailed (10⁻⁸ … 0.97) and its largest values are
 hover windows (U_att → 0 at a target), the gain follows the *rank* of the letter's mean ρ:
 g_ℓ = g_max · rank(ρ_ℓ) / (K − 1), from 0 (pure pursuit) to g_max (g = 1 is the expert's field).
-The command is the field of DESIGN §5.1 with those values: u_ℓ = (v_ℓ / (k_att d_sat)) · push_att +
-g_ℓ · K · push_rep (:func:`pipeline.control.field.field_at`), speed-limited.
+The command is the field of DESIGN §5.1 with those values: u_ℓ = (s_ℓ / (k_att d_sat)) · push_att +
+g_ℓ · K · push_rep (:func:`pipeline.control.field.field_at`), speed-limited, where the commanded speed s_ℓ is the
+cruise speed (``command_speed: cruise``, the default) or the letter's observed speed v_ℓ (``letter``). The expert
+always commanded its field at cruise: its slow letters are slow because of the field's taper near a target, the
+acceleration limit after a hover and the repulsion, which the field and the truth reproduce by themselves;
+commanding v_ℓ counts them twice (issue 24 §3: measured, the closed loop lost 10-15 % of the expert's speed that
+way).
 
 Each decision (Eqs. motion_action … motion_selection):
 
@@ -245,6 +250,7 @@ class MotionLevel:
         self.scale = np.sqrt(np.maximum(var, 1e-12))
         self.z = np.where(ok[:, None], (self.proto - mu) / self.scale, np.nan)
         self.speed = np.maximum(config.v_min, np.nan_to_num(stats["v"]))
+        self._cruise: tuple[float, np.ndarray] | None = None
         rho = np.where(ok, stats["rho"], -np.inf)
         rank = np.empty(self.K)
         rank[np.argsort(rho, kind="stable")] = np.arange(self.K)
@@ -324,9 +330,17 @@ class MotionLevel:
             self._model_cache[key] = hit
         return hit
 
+    def commanded_speeds(self, par: np.ndarray) -> np.ndarray:
+        """Every letter's commanded speed s_ℓ (module docstring): the cruise speed of ``par``, or the letters'."""
+        if self.cfg.command_speed == "letter":
+            return self.speed
+        if self._cruise is None or self._cruise[0] != par[R_V]:
+            self._cruise = (float(par[R_V]), np.full(self.K, float(par[R_V])))
+        return self._cruise[1]
+
     def command(self, letter: int, att: np.ndarray, rep: np.ndarray, par: np.ndarray) -> np.ndarray:
         K = par[R_V] / (par[R_KATT] * par[R_DSAT])
-        u = self.speed[letter] / (par[R_KATT] * par[R_DSAT]) * att + self.gain[letter] * K * rep
+        u = self.commanded_speeds(par)[letter] / (par[R_KATT] * par[R_DSAT]) * att + self.gain[letter] * K * rep
         s = float(np.sqrt(u @ u))
         return u * (par[R_VMAX] / s) if s > par[R_VMAX] else u
 
@@ -341,8 +355,8 @@ class MotionLevel:
         h = cfg.horizon_s
         F1, B1, Q1, F2, B2, Q2 = self._matrices(ctx.model, h)
         U, X2, clear, sep, clear_now, sep_now = _predict_letters(
-            x, att, rep, self.speed, self.gain, par, F1, B1, F2, B2, float(ctx.t), h, ctx.static, ctx.dynamic,
-            ctx.others, ctx.depot, self.clip_obs, self.clip_uav)
+            x, att, rep, self.commanded_speeds(par), self.gain, par, F1, B1, F2, B2, float(ctx.t), h, ctx.static,
+            ctx.dynamic, ctx.others, ctx.depot, self.clip_obs, self.clip_uav)
         P2 = F2 @ ctx.P @ F2.T + Q2
         margin = cfg.k_sigma * float(np.sqrt(max((P2[0, 0] + P2[1, 1] + P2[2, 2]) / 3.0, 0.0)))
         c_hat = cfg.w_track * cfg.track_typical_m ** 2 + self._c_hat_intrusion(par[R_DMIN], par[R_DMINOBS])
