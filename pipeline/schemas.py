@@ -85,6 +85,8 @@ SCHEMAS: dict[str, pa.Schema] = {
                   "delta_motion", "delta_total")),
     # motion_*_share: of the flight's motion decisions, Δ flat (within 0.05 nats) / the least Δ executed;
     # delta_pre/post/late: mean motion Δ before, just after and long after the first new target (NaN: none)
+    # nominal_s: nominal completion time of the routes flown (with a new target); t_<phase>: UAV-seconds per flight
+    # phase (pipeline.control.simulator.PHASES), v_cruise: mean true speed while cruising (issue 24 §3)
     # shared: flown by every planner (the comparisons' sample); sep_violated: min_sep < d_min; obs_entered: clearance
     # below d_min_obs (an inflated obstacle entered), both over the whole flight (swept, not sampled)
     "sim_flights": _s("sim_flights", "evaluate_sim", 3, [
@@ -93,9 +95,11 @@ SCHEMAS: dict[str, pa.Schema] = {
         ("makespan", f64), ("flown_distance", f64), ("min_sep", f64), ("sep_violation_s", f64), ("min_obs_clear", f64),
         ("inside_obstacle_s", f64), ("n_flagged", i32), ("rmse_est", f64), ("rmse_raw", f64), ("heading_rate", f64),
         ("jerk", f64), ("motion_delta", f64), ("n_decisions", i32), ("n_uavs", i32), ("motion_flat_share", f64),
-        ("motion_argmin_share", f64), ("delta_pre", f64), ("delta_post", f64), ("delta_late", f64)],
+        ("motion_argmin_share", f64), ("delta_pre", f64), ("delta_post", f64), ("delta_late", f64),
+        ("nominal_s", f64), ("t_hover", f64), ("t_depart", f64), ("t_cruise", f64), ("t_approach", f64),
+        ("v_cruise", f64)],
         nullable=("heading_rate", "jerk", "motion_delta", "rmse_est", "rmse_raw", "motion_flat_share",
-                  "motion_argmin_share", "delta_pre", "delta_post", "delta_late")),
+                  "motion_argmin_share", "delta_pre", "delta_post", "delta_late", "v_cruise")),
     "sim_timings": _s("sim_timings", "evaluate_sim", 1, [
         ("mission_id", i64), ("planner", utf8), ("phase", utf8), ("latency_s", f64)]),
     # beyond DESIGN §4 (pilot_sim): the synthetic pilots' noise-free flown state per logged sample (scoring only)

@@ -45,7 +45,7 @@ from pipeline.scenarios import MissionInstance
 from pipeline.schemas import polars_schema
 
 __all__ = ["SimConfig", "NewTarget", "SensorFault", "SimResult", "Simulator", "Status", "simulate", "ref_point",
-           "SIM_LOG_COLUMNS", "RECOVERY_S"]
+           "SIM_LOG_COLUMNS", "RECOVERY_S", "PHASES"]
 
 
 @dataclass(frozen=True)
@@ -89,6 +89,8 @@ class SensorFault:
         return self.t0 <= t < self.t1 and (self.uav is None or self.uav == q)
 
 
+PHASES = ("hover", "depart", "cruise", "approach")   # where a UAV's flight time goes (issue 24 §3)
+PHASE_M = 40.0     # depart: within this distance of the previous waypoint; approach: of the current one [m]
 RECOVERY_S = 5.0   # s after a fault during which the filter is not counted as consistent (NEES) yet
 
 
@@ -127,6 +129,8 @@ class SimResult(Generic[D]):
     nees_mean: float = float("nan")   # mean position NEES (x̂ − x)ᵀ P⁻¹ (x̂ − x) after each update, over the ticks and
     nees_n: int = 0                   # UAVs free of sensor faults (and RECOVERY_S after one); and how many there were
     refused: tuple = ()               # new targets refused (UnreachableTargetError), with their messages
+    phase_s: dict = field(default_factory=dict)   # UAV-seconds per flight phase (:data:`PHASES`), summed over UAVs
+    cruise_speed: float = float("nan")            # mean true speed in the cruise phase [m/s]
 
     def log_table(self, mission_id: int, planner: str) -> pl.DataFrame:
         """The per-tick log as the ``sim_log`` table (write it with ``pipeline.io.write_table(.., "sim_log")``)."""
@@ -209,6 +213,8 @@ class LoopStats:
     dec_d: list = field(default_factory=list)
     nees_sum: float = 0.0
     nees_n: int = 0
+    phase: np.ndarray = field(default_factory=lambda: np.zeros(len(PHASES)))
+    cruise_v: float = 0.0
 
 
 class Simulator:
@@ -489,6 +495,15 @@ class Simulator:
                 self.rows.append((q, t + dt, *s.pos[q], *s.vel[q], *x[:3], int(k), int(s.letter[q]),
                                   float(s.letter_delta[q])))
             if s.hover_until[q] >= 0:
+                ph = 0
+            else:
+                prev = self.depot if k == 0 else self.nodes[wps[k - 1]]
+                ph = 1 if float(np.linalg.norm(prev[:2] - s.pos[q, :2])) < PHASE_M else (
+                    3 if float(np.linalg.norm(goal[:2] - s.pos[q, :2])) < PHASE_M else 2)
+                if ph == 2:
+                    self.stats.cruise_v += float(np.hypot(s.vel[q, 0], s.vel[q, 1])) * dt
+            self.stats.phase[ph] += dt
+            if s.hover_until[q] >= 0:
                 if t + dt >= s.hover_until[q]:
                     s.hover_until[q] = -1.0
                     s.k_wp[q] += 1
@@ -528,7 +543,8 @@ class Simulator:
                          n_delta_scored=st.n_scored, n_delta_flat=st.n_flat, n_delta_argmin=st.n_arg,
                          delta_pre=windows[0], delta_post=windows[1], delta_late=windows[2],
                          nees_mean=st.nees_sum / st.nees_n if st.nees_n else float("nan"), nees_n=st.nees_n,
-                         refused=tuple(self.refused))
+                         refused=tuple(self.refused), phase_s=dict(zip(PHASES, st.phase.tolist())),
+                         cruise_speed=st.cruise_v / st.phase[2] if st.phase[2] > 0 else float("nan"))
 
 
 def simulate(instance: MissionInstance, planner: OnlinePlanner, config: SimConfig, filter_config: FilterConfig,

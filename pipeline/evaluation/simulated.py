@@ -200,7 +200,7 @@ def _plan_row(m, name, d, expert_routes, phase, ecfg) -> dict:
     return row
 
 
-def _flight_row(m, name, filt, res, event, shared: bool = True) -> dict:
+def _flight_row(m, name, filt, res, event, shared: bool = True, service_s: float = 8.0) -> dict:
     lg = res.log
     rates, jerks = [], []
     for q in lg["uav_id"].unique().to_list():
@@ -240,6 +240,9 @@ def _flight_row(m, name, filt, res, event, shared: bool = True) -> dict:
         "delta_post": res.delta_post,
         "delta_late": res.delta_late,
         "n_uavs": sum(1 for r in res.routes if r),
+        "nominal_s": nominal_completion_time(res.instance, res.routes, service_s),
+        **{f"t_{k}": v for k, v in res.phase_s.items()},
+        "v_cruise": res.cruise_speed,
     }
 
 
@@ -292,7 +295,7 @@ def _evaluate_chunk(missions, pset: PlannerSet, config: EvaluationConfig, closed
                     np.random.default_rng(mission_seed(config.seed + 2, m.mission_id)),
                     events=events,
                 )
-                flights.append(_flight_row(m, name, filt, res, event, shared))
+                flights.append(_flight_row(m, name, filt, res, event, shared, ecfg.service_s))
                 if m.mission_id in logged:
                     logs.append(res.log_table(m.mission_id, f"{name}/{filt}"))
     return plans, flights, timings, logs

@@ -31,6 +31,7 @@ __all__ = [
     "new_target_delta",
     "safety",
     "upper_bound",
+    "efficiency",
 ]
 
 # per-N curves drawn by `dvc plots` and the report: (table, column, label)
@@ -293,3 +294,24 @@ def safety(flights: pl.DataFrame) -> dict:
             "min_clearance_m": _f(float(g["min_obs_clear"].min())) if n else None,
         }
     return dict(sorted(out.items()))
+
+
+def efficiency(flights: pl.DataFrame) -> dict:
+    """The motion level's efficiency (issue 24 §3), per planner and filter (``<planner>/<filter>``) over the flights
+    given (the shared ones: the same missions for every planner): closed-loop makespan / the nominal completion time
+    of the routes flown, by N bucket and over all, and where a UAV's time goes (mean UAV-seconds per flight phase per
+    UAV, and the mean speed while cruising) — reports/eval/compare.json ``efficiency``."""
+    f = flights.filter(pl.col("makespan").is_finite() & (pl.col("nominal_s") > 0)).with_columns(
+        ratio=pl.col("makespan") / pl.col("nominal_s"), key=pl.col("planner") + "/" + pl.col("filter"),
+        N=pl.col("n_targets").map_elements(lambda n: int(n_bucket(int(n))), return_dtype=pl.Int64))
+    by_n: dict = {}
+    for (n, key), g in f.sort("N", "key").group_by("N", "key", maintain_order=True):
+        by_n.setdefault(str(n), {})[key] = {"ratio": _f(float(g["ratio"].mean())), "flights": g.height}
+    phases = {}
+    for (key,), g in f.sort("key").group_by("key", maintain_order=True):
+        u = g["n_uavs"].cast(pl.Float64).clip(lower_bound=1.0)
+        phases[key] = {"ratio": _f(float(g["ratio"].mean())), "ratio_median": _f(float(g["ratio"].median())),
+                       **{f"{c}_s_per_uav": _f(float((g[f"t_{c}"] / u).mean())) for c in
+                          ("hover", "depart", "cruise", "approach")},
+                       "cruise_speed": _f(float(g["v_cruise"].drop_nans().mean())) if g.height else None}
+    return {"by_n": by_n, "planners": phases}

@@ -306,6 +306,42 @@ def safety_rows(safety: dict, costs: pl.DataFrame, missions: dict[int, MissionIn
     return rows
 
 
+def _label(key: str) -> str:
+    name, filt = key.split("/")
+    return PLANNER_LABELS.get(name, name) + (f" ({filt.upper()})" if name == "proposed" else "")
+
+
+def efficiency_tables(eff: dict, filters) -> list[Table]:
+    """Issue 24 §3: closed-loop makespan / nominal by N per planner (with the proposed planner's margin over the
+    expert's ratio) and where a UAV's flight time goes, from reports/eval/compare.json ``efficiency``."""
+    if not eff or not eff.get("by_n"):
+        return []
+    keys = list(eff["planners"])
+    rows = []
+    for n, d in eff["by_n"].items():
+        r = [n] + [fmt(d.get(k, {}).get("ratio"), 3) for k in keys]
+        exp = d.get("ga_rf/" + filters[0], {}).get("ratio")
+        for f in filters:
+            mine = d.get(f"proposed/{f}", {}).get("ratio")
+            ok = "yes" if mine is not None and exp is not None and mine <= exp + 0.03 else "no"
+            r.append("–" if mine is None or exp is None else f"{mine - exp:+.3f} ({ok})")
+        rows.append(r)
+    header = ["N"] + [_label(k) for k in keys] + [f"proposed ({f.upper()}) − GA–RF (≤ +0.03?)" for f in filters]
+    phase = [[_label(k), fmt(v["ratio"], 3), fmt(v["hover_s_per_uav"], 1), fmt(v["depart_s_per_uav"], 1),
+              fmt(v["cruise_s_per_uav"], 1), fmt(v["approach_s_per_uav"], 1), fmt(v["cruise_speed"], 2)]
+             for k, v in eff["planners"].items()]
+    return [Table("Motion efficiency: closed-loop makespan / nominal completion time, by N", header, rows,
+                  note="Over the shared closed-loop missions; nominal: the routes flown (with a new target) at cruise "
+                       "speed plus the hovers. The proposed planner's target: at most the expert's ratio + 0.03 at "
+                       "every N."),
+            Table("Where a UAV's flight time goes (closed loop, per UAV)",
+                  ["planner", "makespan / nominal", "hover [s]", "departure [s]", "cruise [s]", "approach [s]",
+                   "cruise speed [m/s]"], phase,
+                  note="Departure: within 40 m of the waypoint left; approach: within 40 m of the next one; hover: "
+                       "holding a target for the service time; cruise: the rest (its mean true speed in the last "
+                       "column). Means per UAV over the flights.")]
+
+
 def sim_section(inp: SimReportInputs) -> tuple[list[Table], list[Figure]]:
     """(tables, figures) of the simulated evaluation (the ablations and the real flights are their own sections)."""
     p, ev, ms = inp.params, inp.params.evaluate_sim, inp.missions
@@ -343,6 +379,7 @@ def sim_section(inp: SimReportInputs) -> tuple[list[Table], list[Figure]]:
                    "obstacle boundary, both over the whole step, not only at the samples. UB: one-sided 95 % "
                    "Clopper–Pearson bound on the rate per flight. Demonstrations: the expert's RF flights after "
                    "repair-or-reject (a rejected plan is no demonstration)."),
+        *efficiency_tables(inp.compare.get("efficiency", {}), tuple(ev.filters)),
     ]
     return tables, figs
 

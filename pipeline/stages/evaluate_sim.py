@@ -23,6 +23,7 @@ from pipeline.evaluation.summary import (
     PLOT_METRICS,
     by_n,
     compare,
+    efficiency,
     headline,
     latency_summary,
     metric_files,
@@ -56,9 +57,8 @@ def main() -> None:
     for name, path, filt in metric_files(cfg.planners, cfg.filters):
         write_json(planner_row(out.plans, out.flights, name, filt), io.out(path))
     write_json(headline(out.plans, out.flights).to_json(), io.out("eval/headline.json"))
-    write_json({"planners": compare(out.plans, out.flights),
-                "new_target": new_target_delta(out.plans, out.flights), "safety": safety(every)},
-               io.out("eval/compare.json"))
+    write_json({"planners": compare(out.plans, out.flights), "new_target": new_target_delta(out.plans, out.flights),
+                "safety": safety(every), "efficiency": efficiency(out.flights)}, io.out("eval/compare.json"))
     tables = plot_tables(out.plans, out.flights, out.timings, cfg.filters[0])
     summary = {}
     for name, (table, column, label) in PLOT_METRICS.items():

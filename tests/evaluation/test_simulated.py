@@ -18,6 +18,7 @@ from pipeline.evaluation.summary import (
     ROW_KEYS,
     Headline,
     by_n,
+    efficiency,
     headline,
     latency_summary,
     metric_files,
@@ -71,6 +72,14 @@ def test_tables_are_complete_and_valid(evaluated):
     assert extra["mission_id"].n_unique() == 1 and extra["mission_id"][0] not in shared["mission_id"].to_list()
     assert (flights["sep_violated"] == (flights["min_sep"] < 20.0)).all()
     assert (flights["obs_entered"] == (flights["min_obs_clear"] < 10.0)).all()
+    eff = efficiency(shared)
+    g = shared.filter(pl.col("planner") == "ga_rf")
+    assert eff["planners"]["ga_rf/ekf"]["ratio"] == pytest.approx((g["makespan"] / g["nominal_s"]).mean())
+    assert set(eff["by_n"]) <= {"10", "20", "30", "40", "50"}
+    # the phases partition the airborne time; a UAV hovers service_s (8 s) at each target it visits
+    n_vis = shared["n_targets"] + shared["new_target"].cast(pl.Int32)
+    assert ((shared["t_hover"] - 8.0 * n_vis).abs() <= 0.5 * n_vis).all()
+    assert (shared["t_cruise"] > 0).all() and (shared["v_cruise"] > 5.0).all()
     sf = safety(flights)
     assert sf["proposed/ekf"]["flights"] == 3 and sf["ga_rf/ekf"]["flights"] == 2
     assert sf["proposed/ekf"]["separation_violation_ub95"] == pytest.approx(
