@@ -5,9 +5,15 @@ BIN      := $(VENV)/bin
 STAMP    := $(VENV)/.installed
 SMOKEDIR ?= .smoke
 
-.PHONY: repro test smoke bench venv clean-smoke clean-numba
+.PHONY: repro test smoke bench venv report clean-smoke clean-numba
+TEMPLATE := .dvc/plots_template.html
 
-venv: $(STAMP)
+venv: $(STAMP) $(TEMPLATE)
+
+# `dvc plots show` / `dvc plots diff` render offline: .dvc/config points them at this template, which inlines the
+# Vega bundle of the vl-convert-python package (no CDN)
+$(TEMPLATE): $(STAMP) pipeline/reports/vega.py
+	$(BIN)/python -m pipeline.reports.vega $(TEMPLATE)
 
 # constraints.txt pins the exact versions that produced dvc.lock: a fresh machine reproduces it byte for byte
 $(STAMP): pyproject.toml constraints.txt
@@ -17,16 +23,16 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 ## the whole pipeline on the default (paper-scale) parameters
-repro: $(STAMP)
+repro: $(STAMP) $(TEMPLATE)
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/dvc repro
 
 ## the linter, then the test suite (unit + e2e on the smoke profile)
-test: $(STAMP)
+test: $(STAMP) $(TEMPLATE)
 	$(BIN)/ruff check .
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python -m pytest
 
 ## the whole graph on the smoke profile, in a throw-away copy ($(SMOKEDIR)/) of the repository
-smoke: $(STAMP)
+smoke: $(STAMP) $(TEMPLATE)
 	rm -rf $(SMOKEDIR) && mkdir -p $(SMOKEDIR)
 	git ls-files -z --cached --others --exclude-standard | xargs -0 -I{} cp --parents {} $(SMOKEDIR)/
 	cp -r .git .dvc $(SMOKEDIR)/
@@ -38,6 +44,11 @@ bench: $(STAMP)
 	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/dvc repro   # the benchmarks read the demonstrations, features and world model
 	rc=0; for b in benchmarks/bench_*.py; do echo "== $$b"; PATH="$(abspath $(BIN)):$$PATH" $(BIN)/python $$b || rc=1; done; \
 	  exit $$rc   # every benchmark runs; the exit status says whether one missed its target
+
+## rebuild what changed, then print where the results page is and open it in the browser
+report: $(STAMP) $(TEMPLATE)
+	PATH="$(abspath $(BIN)):$$PATH" $(BIN)/dvc repro
+	$(BIN)/flyinf report --open
 
 clean-smoke:
 	rm -rf $(SMOKEDIR)

@@ -235,12 +235,36 @@ class _Replay:
         return self.planner.field_params(instance)
 
 
+def _report_configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--open", action="store_true", help="open the page in the default web browser")
+    p.add_argument("--root", default=".", metavar="DIR", help="the project (default: the current directory)")
+
+
+def _report_run(args: argparse.Namespace) -> int:
+    import datetime as dt
+    import webbrowser
+
+    page = (Path(args.root) / "reports" / "index.html").resolve()
+    if not page.is_file():
+        print(f"{printable(page)}: no results page yet; run `make repro` (or `dvc repro`) in "
+              f"{printable(Path(args.root).resolve())} first", file=sys.stderr)
+        return 1
+    when = dt.datetime.fromtimestamp(page.stat().st_mtime).isoformat(" ", "seconds")
+    print(f"results page: {printable(page)}\n  written {when}, {page.stat().st_size / 1e6:.1f} MB\n"
+          f"  open: {page.as_uri()}\n  also: {printable(page.parent / 'REPORT.md')} (Markdown, static figures)")
+    if args.open and not webbrowser.open(page.as_uri()):
+        print("  no web browser found here: open the address above", file=sys.stderr)
+    return 0
+
+
 COMMANDS["check"] = (_check_configure, _check_run)
 HELP["check"] = "check flight logs: detected format, duration, rows, invalid rows, first problem"
 COMMANDS["ingest"] = (_ingest_configure, _ingest_run)
 HELP["ingest"] = "canonicalise flight logs into one samples Parquet table"
 COMMANDS["plan"] = (_plan_configure, _plan_run)
 HELP["plan"] = "plan a mission file with the online active-inference planner: routes, Δ per level, candidates"
+COMMANDS["report"] = (_report_configure, _report_run)
+HELP["report"] = "print where the results page (reports/index.html) is; --open opens it in the browser"
 
 
 def main(argv: list[str] | None = None) -> int:

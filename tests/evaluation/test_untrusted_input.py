@@ -17,8 +17,9 @@ import yaml
 from pipeline.evaluation.claims import ClaimInputs
 from pipeline.evaluation.claims import claims as all_claims
 from pipeline.reports.markdown import Markdown, md_escape
+from pipeline.reports.page import write_page
 from pipeline.reports.real_report import real_section
-from pipeline.reports.report import Claim, Figure, Table, write_latency_page, write_page, write_report
+from pipeline.reports.report import Claim, Figure, Table, write_latency_page, write_report
 
 ROOT = Path(__file__).resolve().parents[2]
 EVIL_FILE = "evil<script>alert(1)<_script>|[x](javascript:alert(1)).csv"   # no slash: a valid file name
@@ -174,18 +175,30 @@ def test_markdown_report_renders_without_markup(hostile_ingest, tmp_path):
     assert html.escape(EVIL_FILE, quote=False) in out          # shown as text
 
 
+def _own_scripts(tmp_path) -> int:
+    """The number of <script> elements of the page itself (its probe and its title check)."""
+    return write_page(tmp_path / "empty.html", [], [], []).read_text().lower().count("<script")
+
+
+def _links_are_ours(p) -> None:
+    """Every attribute a link or image carries is the page's own: an anchor, a figure, a file under reports/."""
+    assert not any(k.startswith("on") for k, _ in p.attrs)
+    for k, v in p.attrs:
+        if k in ("href", "src"):
+            assert v.startswith(("#", "figures/", "eval/", "../data/", "timings/", "worldmodel.json")), v
+
+
 def test_html_page_escapes_every_string(hostile_ingest, tmp_path):
     tables, figures, claims = _report_inputs(*hostile_ingest)
     page = write_page(tmp_path / "index.html", tables, figures, claims).read_text()
     low = page.lower()
-    assert low.count("<script") == 1                          # the page's own image check, nothing else
+    assert low.count("<script") == _own_scripts(tmp_path)     # the page's own scripts, nothing else
     assert low.count("<img") == len(figures) and "<b>" not in low
     assert html.escape(EVIL_FILE) in page
     p = _Cells()
     p.feed(page)
-    assert "b" not in p.tags and "a" not in p.tags
-    assert all(v.startswith("figures/") for k, v in p.attrs if k == "src")
-    assert not any(k.startswith("on") for k, _ in p.attrs)
+    assert "b" not in p.tags
+    _links_are_ours(p)
 
 
 def test_figure_attributes_are_escaped(tmp_path):
@@ -194,7 +207,7 @@ def test_figure_attributes_are_escaped(tmp_path):
     p = _Cells()
     p.feed(page)
     assert not any(k.startswith("on") for k, _ in p.attrs) and "b" not in p.tags
-    assert page.lower().count("<script") == 1
+    assert page.lower().count("<script") == _own_scripts(tmp_path)
 
 
 def test_latency_page_escapes_planner_names(tmp_path):
