@@ -560,8 +560,8 @@ stages:
     metrics:
     - reports/metrics/real.json:
         cache: false
-  report:
-    cmd: python -m pipeline.stages.report
+  report_sim:
+    cmd: python -m pipeline.stages.report_sim
     deps:
     - data/eval/sim_runs.parquet
     - data/eval/sim_flights.parquet
@@ -589,16 +589,6 @@ stages:
     - reports/figures/worldmodel_b_mission_given_context.png
     - reports/figures/worldmodel_c_route_given_mission.png
     - reports/figures/worldmodel_d_motion_given_route.png
-    - data/flights/flights.parquet
-    - reports/eval/belief.json
-    - reports/eval/real.json
-    - reports/figures/fig19_velocity_transitions.png
-    - reports/figures/fig20_belief_errors.png
-    - reports/figures/fig21_belief_trajectory.png
-    - reports/figures/fig22_belief_labels.png
-    - reports/figures/fig23_unseen_layout.png
-    - reports/figures/fig24_path_prediction.png
-    - reports/figures/fig25_success_rates.png
     - pipeline/__init__.py
     - pipeline/baselines
     - pipeline/batches.py
@@ -625,7 +615,7 @@ stages:
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
-    - pipeline/stages/report.py
+    - pipeline/stages/report_sim.py
     - pipeline/symbols
     - pipeline/worldmodel
     params:
@@ -644,6 +634,46 @@ stages:
     - reports/figures/fig13_completion_distance.png
     - reports/figures/fig14_similarity.png
     - reports/figures/fig15_swarm_size.png
+    - reports/sections/sim.json
+  report:
+    cmd: python -m pipeline.stages.report
+    deps:
+    - reports/sections/sim.json
+    - reports/eval/headline.json
+    - reports/eval/summary.json
+    - reports/eval/compare.json
+    - reports/eval/ablations.json
+    - reports/eval/belief.json
+    - reports/eval/real.json
+    - reports/figures/fig19_velocity_transitions.png
+    - reports/figures/fig20_belief_errors.png
+    - reports/figures/fig21_belief_trajectory.png
+    - reports/figures/fig22_belief_labels.png
+    - reports/figures/fig23_unseen_layout.png
+    - reports/figures/fig24_path_prediction.png
+    - reports/figures/fig25_success_rates.png
+    - pipeline/__init__.py
+    - pipeline/config.py
+    - pipeline/dispatch.py
+    - pipeline/errors.py
+    - pipeline/evaluation/__init__.py
+    - pipeline/evaluation/claims.py
+    - pipeline/evaluation/metrics.py
+    - pipeline/evaluation/summary.py
+    - pipeline/geometry.py
+    - pipeline/io.py
+    - pipeline/kernel_cache.py
+    - pipeline/params.py
+    - pipeline/reports
+    - pipeline/scenarios.py
+    - pipeline/schemas.py
+    - pipeline/stages/__init__.py
+    - pipeline/stages/common.py
+    - pipeline/stages/dvcfile.py
+    - pipeline/stages/report.py
+    params:
+    - evaluate_sim
+    outs:
     - reports/REPORT.md:
         cache: false
     - reports/index.html:

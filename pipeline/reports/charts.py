@@ -74,8 +74,10 @@ def by_n_chart(summary: dict, planners, metrics: dict[str, tuple]) -> Chart | No
     band = base.mark_area(opacity=0.15).encode(
         x="N:Q", y="lo:Q", y2="hi:Q", color=colour,
         opacity=alt.condition(pick, alt.value(0.15), alt.value(0.0)))
+    ns = sorted({r["N"] for r in rows})
     line = base.mark_line(point=True).encode(
-        x=alt.X("N:Q", title="targets N"), y=alt.Y("mean:Q", title="mean (95 % band)", scale=alt.Scale(zero=False)),
+        x=alt.X("N:Q", title="targets N (bucket)", axis=alt.Axis(values=ns, format="d")),
+        y=alt.Y("mean:Q", title="mean (95 % band)", scale=alt.Scale(zero=False)),
         color=colour, opacity=alt.condition(pick, alt.value(1.0), alt.value(0.08)), tooltip=tip)
     spec = _spec((band + line).add_params(pick, measure).properties(height=340))
     return Chart("chart-by-n", "Planners by number of targets N (interactive)",

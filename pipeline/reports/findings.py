@@ -101,7 +101,8 @@ def compare_table(compare: dict, planners, filters) -> tuple[list[str], list[lis
 @dataclass(frozen=True)
 class RunFacts:
     params_sha256: str
-    demonstrations: int | None     # missions the expert solved safely (the world model's data)
+    solved: int | None             # missions the expert solved (train and test)
+    demonstrations: int | None     # ... of them safely (a train mission's safe plan is a demonstration)
     repaired: int | None
     rejected: int | None
     test_missions: int | None
@@ -127,7 +128,7 @@ def run_facts(info: dict, demos: dict, compare: dict, real: dict) -> RunFacts:
     exps = real.get("experiments", [])
     synth = sum(1 for e in exps if e.get("synthetic"))
     solved = demos.get("solved")
-    return RunFacts(info["params_sha256"], None if solved is None else solved - demos.get("rejected", 0),
+    return RunFacts(info["params_sha256"], solved, None if solved is None else solved - demos.get("rejected", 0),
                     demos.get("repaired"), demos.get("rejected"), plans.get("n"), flights or None,
                     len(exps) - synth, synth, info["inputs"], info["packages"])
 

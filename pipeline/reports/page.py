@@ -104,8 +104,8 @@ def _claims(checks: list[Claim]) -> str:
         if not group:
             continue
         rows = "".join(f'<tr class="v-{ {True: "held", False: "no", None: "na"}[c.held]}"><td>{_MARK[c.held]}</td>'
-                       f"<td>{_md(Markdown(c.text))}</td><td>{_md(Markdown(c.paper))}</td><td>{_E(c.measured)}</td>"
-                       "</tr>" for c in group)
+                       f'<td>{_md(Markdown(c.text))}</td><td data-label="paper">{_md(Markdown(c.paper))}</td>'
+                       f'<td data-label="measured">{_E(c.measured)}</td></tr>' for c in group)
         out.append(f'<h3>{_E(title)}</h3><div class="scroll"><table class="claims"><thead><tr><th>verdict</th>'
                    f"<th>claim (as tested)</th><th>paper</th><th>measured</th></tr></thead><tbody>{rows}</tbody>"
                    "</table></div>")
@@ -142,8 +142,9 @@ def _facts(f: RunFacts | None) -> str:
         return "–" if x is None else f"{x:,}"
     items = [("commit", '<span id="run-commit">(see timings/run.js)</span>'),
              ("params.yaml", f"<code>{_E(f.params_sha256)}</code>"),
-             ("demonstrations", f"{n(f.demonstrations)} missions solved safely by the expert ({n(f.repaired)} "
-                                f"repaired, {n(f.rejected)} rejected)"),
+             ("expert plans", f"{n(f.demonstrations)} of {n(f.solved)} missions (train and test) solved safely by "
+                              f"the GA–RF expert: {n(f.repaired)} repaired, {n(f.rejected)} rejected (no "
+                              "demonstration)"),
              ("test missions", f"{n(f.test_missions)} unseen, every planner"),
              ("closed-loop flights", f"{n(f.closed_loop_flights)} of the proposed planner"),
              ("flight experiments", f"{f.real_experiments} real (data/raw/flights/), {f.synthetic_experiments} "
@@ -151,11 +152,17 @@ def _facts(f: RunFacts | None) -> str:
     return '<dl class="facts">' + "".join(f"<dt>{_E(k)}</dt><dd>{v}</dd>" for k, v in items) + "</dl>"
 
 
+_PAPER_FIG = re.compile(r"^(Fig\. [0-9]+[a-z]?(?:[–-][0-9]+)?) — (.*)$")
+
+
 def _figure(i: int, f) -> str:
+    """Figure ``i`` of the page; a title "Fig. 13 — x" (the paper's number) reads "Figure i (paper Fig. 13). x"."""
     src = source_of(f.file)
     links = f'<a href="{_E(f.file)}">PNG</a>' + (f' · data: <a href="{_E(src)}">{_E(src)}</a>' if src else "")
+    m = _PAPER_FIG.match(f.title)
+    num, title = (f"Figure {i} (paper {m.group(1)}).", m.group(2)) if m else (f"Figure {i}.", f.title)
     return (f'<figure id="figure-{i}"><img src="{_E(f.file)}" alt="{_E(f.title)}" loading="lazy">'
-            f"<figcaption><strong>Figure {i}.</strong> {_E(f.title)}. {_E(f.caption)} "
+            f"<figcaption><strong>{_E(num)}</strong> {_E(title[:1].upper() + title[1:])}. {_E(f.caption)} "
             f'<span class="links">{links}</span></figcaption></figure>')
 
 
@@ -197,7 +204,10 @@ figcaption{font-size:13px;color:#333}.links{color:var(--mut)}.links a{color:var(
 code{background:var(--soft);padding:0 .25em;border-radius:3px;font-size:.92em}
 @media (max-width:820px){.layout{display:block;padding:0 1em}nav.toc{position:sticky;top:0;z-index:2;
 background:#fff;max-height:none;white-space:nowrap;overflow-x:auto;border-bottom:1px solid var(--line);padding:.3em 0}
-nav.toc a{display:inline-block;border-left:none}header.top{padding:1em}dl.facts{grid-template-columns:1fr}}
+nav.toc a{display:inline-block;border-left:none}header.top{padding:1em}dl.facts{grid-template-columns:1fr}
+table.claims thead{display:none}table.claims,table.claims tbody,table.claims tr,table.claims td{display:block}
+table.claims tr{border-bottom:2px solid var(--line);padding:.4em 0}table.claims td{border:none;padding:2px 4px}
+table.claims td[data-label]::before{content:attr(data-label) ": ";color:var(--mut)}}
 """
 
 
@@ -207,7 +217,7 @@ def write_page(path: str | Path, tables, figures, checks: list[Claim], inputs: P
     by_sec: dict[str, list[str]] = {s: [] for s, *_ in SECTIONS}
     for t in tables:
         by_sec[section_of(t.title)].append(
-            f"<h3>{_E(t.title)}</h3>" + (f'<p class="note">{_E(t.note)}</p>' if t.note else "")
+            f"<h3>{_E(t.title)}</h3>" + (f'<p class="note">{_md(Markdown(t.note))}</p>' if t.note else "")
             + _table(t.header, t.rows))
     charts = {c.id: c for c in inp.charts}
     for s, _, _, ids in SECTIONS:

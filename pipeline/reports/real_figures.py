@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import polars as pl
+from matplotlib.collections import LineCollection
 from matplotlib.colors import ListedColormap
 
 from pipeline.reports.common import draw_route, new_figure, save_figure
@@ -160,10 +161,11 @@ def path_figure(paths: dict[str, pl.DataFrame], scores: dict[str, dict], path: s
         ax.set_visible(False)
     for ax, (fid, p) in zip(axes, items):
         ax.plot(p["x"], p["y"], color="k", lw=1.2, label="flown (human)")
-        for i, (_, g) in enumerate(p.group_by("window", maintain_order=True)):
-            ax.plot(g["x_pred"], g["y_pred"], color="tab:blue", lw=1.0, label="predicted" if i == 0 else None)
-            ax.plot(g["x_cv"], g["y_cv"], color="tab:orange", lw=0.7, ls=":",
-                    label="constant velocity" if i == 0 else None)
+        wins = [g for _, g in p.group_by("window", maintain_order=True)]   # one collection per series (not a line
+        for cx, cy, kw in (("x_pred", "y_pred", {"color": "tab:blue", "lw": 1.0, "label": "predicted"}),  # a window)
+                           ("x_cv", "y_cv", {"color": "tab:orange", "lw": 0.7, "ls": ":",
+                                             "label": "constant velocity"})):
+            ax.add_collection(LineCollection([g.select(cx, cy).to_numpy() for g in wins], **kw))
         s = scores[fid]
         ax.set_title(f"{fid}\nRMSE {s['rmse']:.2f} m (cv {s['rmse_cv']:.2f}), DTW {s['dtw']:.2f} m", fontsize=7,
                      parse_math=False)

@@ -1,6 +1,6 @@
-"""`reports/REPORT.md` and `reports/index.html`, written by code from the metrics (never by hand): what was
-run, the headline numbers, the table by N, every figure with a caption that puts the measured claim next
-to the paper's, and the claims that did not hold.
+"""`reports/REPORT.md` (the page, `reports/index.html`: :mod:`pipeline.reports.page`), written by code from the
+metrics (never by hand): what was run, the headline numbers, the table by N, every figure with a caption that puts
+the measured claim next to the paper's, and the claims that did not hold.
 
 Untrusted strings (log file names, flight and experiment ids, manifest names) reach the reports only as table
 cells and ``Claim.measured``: the Markdown writers pass every cell through
@@ -11,7 +11,6 @@ notes, captions and claim texts are written by code."""
 from __future__ import annotations
 
 import hashlib
-import html
 import subprocess
 from dataclasses import dataclass
 from importlib import metadata
@@ -31,8 +30,8 @@ __all__ = [
     "by_n_rows",
     "planner_rows",
     "write_report",
-    "write_page",
     "write_latency_page",
+    "input_hashes",
 ]
 
 PACKAGES = (
@@ -46,6 +45,8 @@ PACKAGES = (
     "hmmlearn",
     "dvc",
     "matplotlib",
+    "altair",
+    "vl-convert-python",
     "pyvrp",
     "ortools",
 )
@@ -74,8 +75,17 @@ def _sha(path: Path) -> str:
     return h.hexdigest()[:16]
 
 
-def run_info(root: Path, inputs: list[str]) -> dict:
-    """Git commit, params hash, input hashes (sha256, 16 hex) and package versions."""
+def input_hashes(root: Path, inputs: list[str]) -> dict[str, str]:
+    """sha256 (16 hex) of every input file or folder (a folder: of its files' names and hashes)."""
+    files = {}
+    for f in inputs:
+        p = root / f
+        files[f] = _sha(p) if p.is_file() else ("missing" if not p.exists() else _dir_sha(p))
+    return files
+
+
+def run_info(root: Path, inputs: dict[str, str]) -> dict:
+    """Git commit, params hash, the input hashes given (:func:`input_hashes`) and package versions."""
     try:
         commit = subprocess.run(
             ["git", "describe", "--always", "--dirty", "--abbrev=12"],
@@ -92,11 +102,8 @@ def run_info(root: Path, inputs: list[str]) -> dict:
             versions[p] = metadata.version(p)
         except metadata.PackageNotFoundError:
             versions[p] = "not installed"
-    files = {}
-    for f in inputs:
-        p = root / f
-        files[f] = _sha(p) if p.is_file() else ("missing" if not p.exists() else _dir_sha(p))
-    return {"commit": commit, "params_sha256": _sha(root / "params.yaml"), "inputs": files, "packages": versions}
+    return {"commit": commit, "params_sha256": _sha(root / "params.yaml"), "inputs": dict(inputs),
+            "packages": versions}
 
 
 def _dir_sha(d: Path) -> str:
@@ -202,50 +209,3 @@ def write_latency_page(path: str | Path, info: dict, latency: dict, variants: di
                       [[k, fmt(v.get("median_ms"), 2), fmt(v.get("p95_ms"), 2)] for k, v in variants.items()]),
                ""]
     return write_text("\n".join(md), path)
-
-
-def write_page(path: str | Path, tables: list[Table], figures: list[Figure], checks: list[Claim]) -> Path:
-    """A static page of the figures and tables; its script reports a missing image or a script error in the
-    page title (what the headless-browser test reads)."""
-
-    def table(header, rows):
-        h = "".join(f"<th>{html.escape(x)}</th>" for x in header)
-        b = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in r) + "</tr>" for r in rows)
-        return f"<table><thead><tr>{h}</tr></thead><tbody>{b}</tbody></table>"
-
-    figs = "".join(
-        f'<figure><h3>{html.escape(f.title)}</h3><img src="{html.escape(f.file)}" alt="{html.escape(f.title)}">'
-        f"<figcaption>{html.escape(f.caption)}</figcaption></figure>"
-        for f in figures
-    )
-    cl = table(
-        ["claim", "paper", "measured", "held"],
-        [[c.text, c.paper, c.measured, {True: "held", False: "DID NOT HOLD", None: "not measurable"}[c.held]]
-         for c in checks],
-    )
-    sections = "\n".join(
-        f"<h2>{html.escape(t.title)}</h2>"
-        + (f"<p>{html.escape(t.note)}</p>" if t.note else "")
-        + table(t.header, t.rows)
-        for t in tables
-    )
-    page = f"""<!doctype html>
-<html lang="en"><head><meta charset="utf-8"><title>loading</title>
-<style>body{{font-family:sans-serif;max-width:1250px;margin:auto;padding:1em}}table{{border-collapse:collapse;
-font-size:12px;margin:0.5em 0}}td,th{{border:1px solid #ccc;padding:2px 6px}}img{{max-width:100%}}
-figure{{margin:1.5em 0}}figcaption{{font-size:13px;color:#333}}</style></head><body>
-<h1>Flying by Inference — evaluation (simulated and real flights)</h1>
-{sections}
-<h2>Claims</h2>{cl}
-<h2>Figures</h2>{figs}
-<script>
-window.onerror = function (m) {{ document.title = "error: " + m; }};
-window.addEventListener("load", function () {{
-  var bad = Array.prototype.filter.call(document.images,
-                                        function (i) {{ return !i.complete || i.naturalWidth === 0; }});
-  document.title = bad.length ? "missing: " + bad.map(function (i) {{ return i.getAttribute("src"); }}).join(",")
-                              : "ok " + document.images.length + " images";
-}});
-</script></body></html>
-"""
-    return write_text(page, path)

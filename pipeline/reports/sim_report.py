@@ -16,9 +16,11 @@ from pipeline.control.simulator import DELTA_TOL, ref_point
 from pipeline.evaluation.simulated import mission_seed, new_target_for
 from pipeline.evaluation.summary import Headline, upper_bound
 from pipeline.geometry import clearance
-from pipeline.reports.ablation_report import level_sentence
+from pipeline.reports.ablation_report import ablation_section, level_sentence
+from pipeline.reports.build import SimSection
 from pipeline.reports.common import PLANNER_LABELS
 from pipeline.reports.figures import WORLDMODEL_FIGURES
+from pipeline.reports.findings import demo_counts
 from pipeline.reports.planner import Flown, decision_figure
 from pipeline.reports.report import Figure, Table, by_n_rows, fmt, planner_rows
 from pipeline.reports.sim_figures import (
@@ -34,7 +36,7 @@ from pipeline.reports.sim_figures import (
 )
 from pipeline.scenarios import MissionInstance
 
-__all__ = ["SimReportInputs", "sim_section", "closest_approach_decision", "LOGGED_FIGURES", "BY_N_FIGURES"]
+__all__ = ["SimReportInputs", "sim_section", "sim_part", "closest_approach_decision", "LOGGED_FIGURES", "BY_N_FIGURES"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -393,3 +395,11 @@ def metric_rows(planners, filters, read: Callable[[str], str]) -> dict[str, dict
         label = PLANNER_LABELS.get(name, name) + (f" ({filt.upper()})" if name == "proposed" else "")
         rows[label] = json.loads(read(path))
     return rows
+
+
+def sim_part(sim: SimReportInputs, ablations: dict, inputs: dict) -> SimSection:
+    """What stage ``report_sim`` writes (reports/sections/sim.json): every simulated and ablation figure drawn (into
+    ``sim.fig_dir``), their tables, the sha256 of the inputs and the demonstrations' counts."""
+    sim_tables, sim_figs = sim_section(sim)
+    ab_tables, ab_figs = ablation_section(ablations)
+    return SimSection(sim_tables, ab_tables, sim_figs + ab_figs, inputs, demo_counts(sim.demo_costs))

@@ -83,7 +83,7 @@ def test_second_repro_is_a_byte_identical_no_op(reproduced):
 def test_report_figures_metrics_and_report_are_complete(reproduced):
     repo, _, _ = reproduced
     spec = yaml.safe_load((repo / "dvc.yaml").read_text())
-    pngs = [next(iter(o)) if isinstance(o, dict) else o for o in spec["stages"]["report"]["outs"]]
+    pngs = [next(iter(o)) if isinstance(o, dict) else o for o in spec["stages"]["report_sim"]["outs"]]
     pngs = [repo / p for p in pngs if p.endswith(".png")]
     assert len(pngs) >= 10
     for p in pngs:
@@ -114,7 +114,7 @@ def test_rerunning_the_timed_stages_leaves_dvc_lock_unchanged(reproduced):
     outputs, so dvc.lock (hence `git status` after `make repro` on a fresh clone) does not change."""
     repo, _, _ = reproduced
     lock = (repo / "dvc.lock").read_bytes()
-    dvc(repo, "repro", "--force", "--single-item", "expert", "evaluate_sim", "ablations", "report")
+    dvc(repo, "repro", "--force", "--single-item", "expert", "evaluate_sim", "ablations", "report_sim", "report")
     assert (repo / "dvc.lock").read_bytes() == lock
     status = dvc(repo, "status")
     assert "changed" not in status.stdout, status.stdout
@@ -195,28 +195,41 @@ def test_sigkill_in_the_middle_of_expert_and_ingest_then_repro_completes(reprodu
     print(f"temporary files a SIGKILL left next to outputs (never read): {left}")
 
 
-def test_report_page_opens_in_a_headless_browser(reproduced, tmp_path):
-    import shutil
-    import subprocess
+def test_report_page_draws_offline_in_a_headless_browser(reproduced, tmp_path):
+    """The results page of the smoke run, network cut off, at 1400 px and at phone width: every image and every
+    interactive chart drawn, no failed request, the claims above the first figure, a screenshot that is not blank."""
+    import re
+
+    from tests.browser import look, not_blank
 
     repo, _, _ = reproduced
-    browser = shutil.which("chromium") or shutil.which("chromium-browser")
-    if browser is None:
-        pytest.skip("chromium is not installed and could not be installed here (.ci/run installs the Debian "
-                    "package `chromium` when it can)")
-    page = (repo / "reports/index.html").resolve()
-    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-             "--disable-background-networking", "--disable-component-update", "--disable-sync",
-             "--allow-file-access-from-files", "--virtual-time-budget=5000"]
-    dom = subprocess.run([browser, *flags, f"--user-data-dir={tmp_path / 'a'}", "--dump-dom", page.as_uri()],
-                         capture_output=True, text=True, timeout=120).stdout
-    title = dom.split("<title>", 1)[1].split("</title>", 1)[0] if "<title>" in dom else "no title"
-    assert title.startswith("ok "), f"page reported: {title}"
-    assert int(title.split()[1]) >= 10
-    shot = tmp_path / "page.png"
-    subprocess.run([browser, *flags, f"--user-data-dir={tmp_path / 'b'}", f"--screenshot={shot}",
-                    "--window-size=1300,2400", page.as_uri()], capture_output=True, timeout=120)
-    assert shot.exists() and shot.stat().st_size > 50_000
+    page = repo / "reports/index.html"
+    text = page.read_text()
+    body = text[text.index('<header class="top">'):]
+    assert body.index('id="claims"') < body.index("<img ") and body.index('id="findings"') < body.index('id="claims"')
+    assert not re.search(r"""(src|href)=["']https?:""", text)
+    n_img, n_chart = body.count("<img "), body.count('class="chart"')
+    assert n_img >= 10 and n_chart >= 3
+    print(f"page: {len(text.encode()) / 1e6:.2f} MB, {n_img} images, {n_chart} interactive charts")
+    for width in (1400, 400):
+        title, dom, shot = look(page, tmp_path / str(width), width, 2400)
+        assert title == f"ok {n_chart} charts {n_img} images", f"{width} px: {title}"
+        assert not_blank(shot) > 0.05
+
+
+def test_dvc_plots_show_draws_every_plot_offline(reproduced, tmp_path):
+    """`dvc plots show` with the project's template (.dvc/config): the Vega bundle inlined, no CDN, every plot drawn
+    with the network cut off."""
+    from tests.browser import look, not_blank
+
+    repo, _, _ = reproduced
+    spec = yaml.safe_load((repo / "dvc.yaml").read_text())
+    dvc(repo, "plots", "show", "-o", str(tmp_path / "plots"))
+    html = (tmp_path / "plots/index.html").read_text()
+    assert "jsdelivr" not in html and "cdn." not in html
+    title, _, shot = look(tmp_path / "plots/index.html", tmp_path / "b", 1400, 3000)
+    assert title.startswith("ok ") and int(title.split()[1]) >= len(spec["plots"]), title
+    assert not_blank(shot) > 0.05
 
 
 # ---- the drop-in loop: these two tests add logs to the reproduced copy, so they stay last in this module

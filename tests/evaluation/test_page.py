@@ -117,7 +117,8 @@ def test_the_page_draws_offline_with_the_claims_before_the_first_figure(tmp_path
     facts = run_facts({"params_sha256": "p" * 16, "inputs": {"a": "b"}, "packages": {"x": "1"}}, demo_counts(costs),
                       COMPARE,
                       {"experiments": [{"synthetic": True}]})
-    assert (facts.demonstrations, facts.repaired, facts.rejected, facts.test_missions) == (2, 1, 1, 100)
+    got = (facts.solved, facts.demonstrations, facts.repaired, facts.rejected, facts.test_missions)
+    assert got == (3, 2, 1, 1, 100)
     claims = [Claim("`T` held", "p", "m", True), Claim("b", "p", "m", False)]
     page = write_page(tmp_path / "index.html", [Table("By number of targets", ["N"], [["10"]])],
                       [Figure("figures/fig02_a.png", "Fig. 2 — a", "cap"), Figure("figures/fig12_b.png", "Fig. 12 — b",
