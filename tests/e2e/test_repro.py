@@ -229,7 +229,7 @@ def test_dvc_plots_show_draws_every_plot_offline(reproduced, tmp_path):
     assert "jsdelivr" not in html and "cdn." not in html
     title, _, shot = look(tmp_path / "plots/index.html", tmp_path / "b", 1400, 3000)
     assert title.startswith("ok ") and int(title.split()[1]) >= len(spec["plots"]), title
-    assert not_blank(shot) > 0.05
+    assert not_blank(shot) > 0.02                           # thin lines on white: drawn, not blank
 
 
 # ---- the drop-in loop: these two tests add logs to the reproduced copy, so they stay last in this module

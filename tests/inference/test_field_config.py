@@ -87,6 +87,6 @@ def test_every_stage_tracks_the_params_sections_it_reads():
                               for side in ("sim", "real")]
                 else:
                     calls.append((ast.literal_eval(node.args[0]), sections))
-    assert len(calls) == 15
+    assert len(calls) == 16
     assert {stage: missing_params(stage, sections) for stage, sections in calls} == {s: [] for s, _ in calls}
     assert missing_params("success_rate", ("success_rate", "planner", "simulation", "expert", "gng")) == ["gng"]

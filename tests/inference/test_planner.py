@@ -140,7 +140,12 @@ def test_new_target_default_rule_moves_nothing_else(planner, instance):
 
 def test_new_target_mission_scores_match_a_from_scratch_evaluation(planner, instance):
     d = planner.plan(instance)
-    xyz = np.array([210.0, 820.0, instance.altitude])
+    # the first point from (210, 820) eastwards outside every static obstacle inflated by d_min_obs (a point inside
+    # one is refused: UnreachableTargetError)
+    so = instance.static_obstacles
+    x = next(x for x in np.arange(210.0, 1000.0, 10.0)
+             if not len(so) or np.all(np.hypot(so[:, 0] - x, so[:, 1] - 820.0) > so[:, 2] + instance.d_min_obs))
+    xyz = np.array([x, 820.0, instance.altitude])
     d2 = planner.on_new_target(d, instance, xyz)
     lex, cfg = planner.lex, planner.config.mission
     scene = Scene.build(d2.instance, lex.grid)

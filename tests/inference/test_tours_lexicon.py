@@ -166,11 +166,19 @@ def test_scene_extension_letter_and_angle_equal_the_grids_bit_for_bit(small_worl
                      np.column_stack([edges * np.cos(0.3), edges * np.sin(0.3)]),
                      np.column_stack([100 * np.cos(bounds), 100 * np.sin(bounds)]),
                      [[0.0, 0.0], [-5.0, 0.0], [-5.0, -0.0], [0.0, -5.0], [5.0, -1e-300], [0.0, 5.0]]])
+    from pipeline.errors import UnreachableTargetError
+
+    tested = 0
     for dx, dy in rel:
         p = m.depot[:2] + (dx, dy)
-        inst2 = m.add_target((p[0], p[1]))
+        try:
+            inst2 = m.add_target((p[0], p[1]))
+        except UnreachableTargetError:       # inside an inflated static obstacle: refused, no letter to check
+            continue
+        tested += 1
         s2 = scene.with_target(inst2, grid)
         xy = p - m.depot[:2]
         assert s2.letters[-1] == grid.letters(xy[None, 0], xy[None, 1])[0], (dx, dy)
         assert s2.theta[-1] == np.arctan2(xy[1], xy[0]), (dx, dy)
         assert s2.xy[-1].tolist() == xy.tolist()
+    assert tested >= 0.8 * len(rel)                  # the refusals are the few points inside an obstacle
