@@ -299,4 +299,5 @@ success_rate:            # the planner on the real experiments, four success lev
   rotation_deg: 30.0     # unseen layout: targets rotated about the depot [deg]
   radial_scale: 0.8      # unseen layout: every target's distance to the depot times this
   filter: ekf            # motion filter of the closed-loop completion runs (ekf | pf)
-  seed: 0                # seed of the closed-loop completion runs
+  seed: 0                # seed of the closed-loop completion runs (plus each experiment's own number)
+  cache_dir: .cache/success_rate  # per-experiment cache of the plan and closed-loop flights (null = off; see docs/design.md)

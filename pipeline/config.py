@@ -193,6 +193,19 @@ def check(obj: Any) -> None:
         _check_range(coerced, f.metadata, f.name)
 
 
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)   # libyaml's parser: ~10x faster, the same safe types
+
+
+def safe_yaml(text: str):
+    """``yaml.safe_load`` with libyaml's parser when PyYAML has it (the constructor, and so every value, is the
+    same): dvc.yaml and params.yaml are parsed by every stage process."""
+    loader = _YAML_LOADER(text)         # what yaml.safe_load does, with the C parser
+    try:
+        return loader.get_single_data()
+    finally:
+        loader.dispose()
+
+
 def load_yaml(path: str | Path) -> dict:
     path = Path(path)
     try:
@@ -200,7 +213,7 @@ def load_yaml(path: str | Path) -> dict:
     except OSError as e:
         raise ConfigError(f"{path}: cannot read parameter file ({e.strerror})") from None
     try:
-        data = yaml.safe_load(text)
+        data = safe_yaml(text)
     except yaml.YAMLError as e:
         raise ConfigError(f"{path}: malformed YAML ({e})") from None
     if data is None:

@@ -154,7 +154,8 @@ def polars_schema(name: str) -> dict:
     from it instead of re-typing the columns)."""
     import polars as pl
 
-    return dict(pl.from_arrow(schema(name).empty_table()).schema)
+    sch = schema(name)      # empty columns from pa.nulls: Schema.empty_table() imports pandas (~0.3 s a process)
+    return dict(pl.from_arrow(pa.Table.from_arrays([pa.nulls(0, f.type) for f in sch], schema=sch)).schema)
 
 
 def validate(table: pa.Table, name_or_schema: str | pa.Schema, where: str = "") -> pa.Table:

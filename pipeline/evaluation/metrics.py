@@ -17,9 +17,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import stats
-from scipy.optimize import linear_sum_assignment
-from sklearn.metrics import adjusted_rand_score
 
 from pipeline.geometry import path_length
 
@@ -75,6 +72,8 @@ def _labels(routes, n_targets: int) -> np.ndarray:
 
 def division_similarity(routes_a, routes_b, n_targets: int) -> float:
     """Adjusted Rand index between the two plans' target → UAV assignments (1 = the same division)."""
+    from sklearn.metrics import adjusted_rand_score  # here: sklearn and scipy.stats cost ~1 s a process
+
     return float(adjusted_rand_score(_labels(routes_a, n_targets), _labels(routes_b, n_targets)))
 
 
@@ -85,6 +84,8 @@ def match_uavs(routes_a, routes_b) -> list[tuple[int, int, int]]:
     if not a or not b:
         return []
     shared = np.array([[len(set(x) & set(y)) for y in b] for x in a])
+    from scipy.optimize import linear_sum_assignment
+
     ri, ci = linear_sum_assignment(-shared)
     return [(int(i), int(j), int(shared[i, j])) for i, j in zip(ri, ci)]
 
@@ -102,6 +103,8 @@ def order_similarity(routes_a, routes_b, directed: bool = True) -> tuple[float, 
     """(Kendall τ, normalised edit distance) of the visiting orders after matching the UAVs; τ over the
     targets a matched pair shares (pairs sharing < 2 targets count as τ = 0), the edit distance of the full
     sequences divided by the longer one; both weighted by the shared targets. NaN if nothing matches."""
+    from scipy import stats
+
     a, b = _used(routes_a), _used(routes_b)
     pairs = match_uavs(a, b)
     w = np.array([s for _, _, s in pairs], dtype=float)
@@ -160,5 +163,7 @@ def mean_ci(values) -> tuple[float, float, float, int]:
     m = float(v.mean())
     if n == 1:
         return m, m, m, 1
+    from scipy import stats
+
     h = float(stats.t.ppf(0.975, n - 1) * v.std(ddof=1) / math.sqrt(n))
     return m, m - h, m + h, n

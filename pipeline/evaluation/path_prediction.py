@@ -9,15 +9,18 @@ window's first sample, the predicted letter's prototype (horizontal speed v, ver
 (a straight line when ψ̇ → 0; ψ is the math angle atan2(v_y, v_x), as in the features). The path restarts
 from the flown position every window, so it is *local*: errors do not accumulate across windows. The same
 integration with the velocity at the window start held constant is the anchor (constant-velocity) path.
-Scores: RMSE over the time-aligned samples and the dynamic-time-warping distance per sample.
+Scores: RMSE over the time-aligned samples and the dynamic-time-warping distance per sample, warping within
+±``DTW_BAND_S`` (a Sakoe–Chiba band in time: a local prediction is compared with what was flown around it).
 """
 from __future__ import annotations
+
+import math
 
 import numba
 import numpy as np
 import polars as pl
 
-__all__ = ["letter_prototypes", "predict_path", "dtw_distance", "path_scores"]
+__all__ = ["DTW_BAND_S", "letter_prototypes", "predict_path", "dtw_distance", "path_scores"]
 
 
 def letter_prototypes(model) -> np.ndarray:
@@ -63,15 +66,23 @@ def _arc(v: np.ndarray, om: np.ndarray, psi0: np.ndarray, tau: np.ndarray) -> tu
     return dx, dy
 
 
+DTW_BAND_S = 10.0     # the warping window of the path scores: ±10 s (five 2 s windows) of the same timestamps
+
+
 @numba.njit(cache=True)
-def _dtw(a: np.ndarray, b: np.ndarray) -> float:
+def _dtw(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    """DTW over the cells (i, j) with lo[i-1] <= j <= hi[i-1] (1-based; lo and hi non-decreasing): a row costs its
+    band, not m. Row i writes cur over [lo_i - 1, hi_{i+1}]: infinity outside its band, so the next row reads no
+    stale cell."""
     n, m = a.shape[0], b.shape[0]
     prev = np.full(m + 1, np.inf)
     prev[0] = 0.0
-    cur = np.empty(m + 1)
+    cur = np.full(m + 1, np.inf)
     for i in range(1, n + 1):
-        cur[0] = np.inf
-        for j in range(1, m + 1):
+        l, h = lo[i - 1], hi[i - 1]
+        h_next = hi[i] if i < n else h
+        cur[l - 1] = np.inf
+        for j in range(l, h + 1):
             d = 0.0
             for k in range(a.shape[1]):
                 e = a[i - 1, k] - b[j - 1, k]
@@ -82,28 +93,44 @@ def _dtw(a: np.ndarray, b: np.ndarray) -> float:
             if cur[j - 1] < best:
                 best = cur[j - 1]
             cur[j] = np.sqrt(d) + best
+        for j in range(h + 1, min(h_next, m) + 1):
+            cur[j] = np.inf
         prev, cur = cur, prev
     return prev[m]
 
 
-def dtw_distance(a: np.ndarray, b: np.ndarray) -> float:
+def dtw_distance(a: np.ndarray, b: np.ndarray, t: np.ndarray | None = None, band_s: float = math.inf) -> float:
     """Dynamic-time-warping distance (sum of Euclidean distances along the best monotone alignment) between
-    two paths (n, d) and (m, d), divided by max(n, m): metres per sample."""
+    two paths (n, d) and (m, d), divided by max(n, m): metres per sample. With ``t`` (the timestamps both paths
+    share, n = m) and a finite ``band_s``, sample i may only be aligned with samples within ±band_s of t[i] (a
+    Sakoe–Chiba band in time): O(n × band) instead of O(n m)."""
     a = np.ascontiguousarray(a, dtype=np.float64)
     b = np.ascontiguousarray(b, dtype=np.float64)
-    if len(a) == 0 or len(b) == 0:
+    n, m = len(a), len(b)
+    if n == 0 or m == 0:
         return float("nan")
-    return float(_dtw(a, b)) / max(len(a), len(b))
+    if t is None or not math.isfinite(band_s):
+        lo, hi = np.ones(n, np.int64), np.full(n, m, np.int64)
+    else:
+        t = np.asarray(t, dtype=np.float64)
+        if len(t) != n or n != m:
+            raise ValueError(f"dtw_distance: a band in time needs two paths on the same {len(t)} timestamps, got "
+                             f"{n} and {m} samples")
+        lo = np.searchsorted(t, t - band_s, side="left").astype(np.int64) + 1
+        hi = np.searchsorted(t, t + band_s, side="right").astype(np.int64)
+    return float(_dtw(a, b, lo, hi)) / max(n, m)
 
 
 def path_scores(path: pl.DataFrame) -> dict:
-    """RMSE and DTW of the predicted and of the constant-velocity path against the flown one [m]."""
+    """RMSE and DTW (warping within ±DTW_BAND_S) of the predicted and of the constant-velocity path against the
+    flown one [m]."""
     if path.height == 0:
         return {"n_samples": 0, "rmse": None, "dtw": None, "rmse_cv": None, "dtw_cv": None}
     true = path.select("x", "y", "z").to_numpy()
+    t = path["t"].to_numpy()
     out = {"n_samples": path.height}
     for tag, cols in (("", ("x_pred", "y_pred", "z_pred")), ("_cv", ("x_cv", "y_cv", "z_cv"))):
         pred = path.select(cols).to_numpy()
         out[f"rmse{tag}"] = float(np.sqrt(np.mean(np.sum((pred - true) ** 2, axis=1))))
-        out[f"dtw{tag}"] = dtw_distance(pred, true)
+        out[f"dtw{tag}"] = dtw_distance(pred, true, t, DTW_BAND_S)
     return out

@@ -5,12 +5,14 @@ flown in closed loop (completion) and on an unseen layout; local path prediction
 from __future__ import annotations
 
 import dataclasses
+import zlib
 
 import numpy as np
 import polars as pl
 
 from pipeline.control.simulator import simulate
 from pipeline.evaluation.path_prediction import letter_prototypes, path_scores, predict_path
+from pipeline.evaluation.result_cache import ResultCache
 from pipeline.evaluation.success import (
     completion_success,
     experiment_instance,
@@ -22,7 +24,8 @@ from pipeline.evaluation.success import (
 )
 from pipeline.schemas import polars_schema
 
-__all__ = ["LEVELS", "ExperimentScores", "score_experiments", "path_predictions", "headline", "metrics_row"]
+__all__ = ["LEVELS", "ExperimentScores", "experiment_seed", "score_experiments", "path_predictions", "headline",
+           "metrics_row"]
 
 LEVELS = ("division", "route", "motion", "completion")
 
@@ -33,13 +36,21 @@ class ExperimentScores:
     layouts: list           # (experiment, instance, moved instance, routes on the moved layout) per scored experiment
 
 
+def experiment_seed(experiment_id: str) -> int:
+    """An experiment's own number (CRC-32 of its id): its closed-loop seeds and mission id do not depend on which
+    other experiments are there, so adding one leaves every other experiment's flights as they were."""
+    return zlib.crc32(experiment_id.encode("utf-8"))
+
+
 def score_experiments(flights, exp_targets, pilots, visits, belief, samples, frame, planner, sim_config,
-                      filter_config, config) -> ExperimentScores:
+                      filter_config, config, cache: ResultCache | None = None) -> ExperimentScores:
     """Every experiment of the accepted ``flights``: its levels (n/a where the data is missing), its closed-loop
-    completion and its completion on an unseen layout (``config``: the ``success_rate`` section)."""
+    completion and its completion on an unseen layout (``config``: the ``success_rate`` section). ``cache``: the
+    plan and the two closed-loop flights of an experiment whose instances and seeds it already holds are taken from
+    it (:mod:`pipeline.evaluation.result_cache`; its salt must name the planner, the configs and the world model)."""
     cfg, fc = config, filter_config
     rows, layouts = [], []
-    for i, exp in enumerate(sorted(flights["experiment_id"].unique().to_list())):
+    for exp in sorted(flights["experiment_id"].unique().to_list()):
         ef = flights.filter(pl.col("experiment_id") == exp)
         row = {"experiment_id": exp, "n_flights": ef.height, "synthetic": bool(ef["synthetic"].all())}
         e = exp_targets.filter(pl.col("experiment_id") == exp)
@@ -56,24 +67,39 @@ def score_experiments(flights, exp_targets, pilots, visits, belief, samples, fra
             rows.append({**row, **{k: None for k in ("division", "route", "completion")}})
             continue
         xy = tg.filter(pl.col("target_id").is_in(ids)).sort("target_id").select("x", "y").to_numpy()
-        inst, scale = experiment_instance(depot, xy, row["n_flights"], frame, cfg, mission_id=i, name=exp)
-        d = planner.plan(inst)
-        levels = experiment_levels(d.routes, pilot_routes(plan, ids) if plan.height else None,
+        n = experiment_seed(exp)
+        inst, scale = experiment_instance(depot, xy, row["n_flights"], frame, cfg, mission_id=n, name=exp)
+        moved = unseen_layout(inst, cfg)
+        seeds = (cfg.seed + n, cfg.seed + n + 1_000_003)
+        key = cache.key(inst, moved, seeds) if cache is not None else None
+        flown = cache.get(key) if cache is not None else None
+        if flown is None:
+            flown = _fly(inst, moved, seeds, planner, sim_config, fc)
+            if cache is not None:
+                cache.put(key, flown)
+        levels = experiment_levels(flown["routes"], pilot_routes(plan, ids) if plan.height else None,
                                    flown_routes(visits.filter(pl.col("experiment_id") == exp), ids), len(ids),
                                    row["n_flights"])
-        res = simulate(inst, planner, sim_config, fc, np.random.default_rng(cfg.seed + i))
-        moved = unseen_layout(inst, cfg)
-        res_u = simulate(moved, planner, sim_config, fc, np.random.default_rng(cfg.seed + 1000 + i))
-        du = res_u.decision
         rows.append({**row, "scale": scale, "division": levels.get("division"), "route": levels.get("route"),
                      "division_ari": levels.get("division_ari"), "order_tau": levels.get("order_tau"),
-                     "route_flown": levels.get("route_flown"),
-                     "completion": float(completion_success(res, inst.n_targets)),
-                     "unseen_completion": float(completion_success(res_u, moved.n_targets)),
-                     "delta_mission": d.delta["mission"], "unseen_delta_mission": du.delta["mission"],
-                     "n_uavs_planned": sum(1 for r in d.routes if r), "makespan_s": res.makespan})
-        layouts.append((exp, inst, moved, du.routes))
+                     "route_flown": levels.get("route_flown"), "completion": flown["completion"],
+                     "unseen_completion": flown["unseen_completion"], "delta_mission": flown["delta_mission"],
+                     "unseen_delta_mission": flown["unseen_delta_mission"],
+                     "n_uavs_planned": sum(1 for r in flown["routes"] if r), "makespan_s": flown["makespan_s"]})
+        layouts.append((exp, inst, moved, flown["unseen_routes"]))
     return ExperimentScores(_table(rows), layouts)
+
+
+def _fly(inst, moved, seeds, planner, sim_config, fc) -> dict:
+    """The experiment's plan and its two closed-loop flights (the layout and the unseen one), as plain values."""
+    d = planner.plan(inst)
+    res = simulate(inst, planner, sim_config, fc, np.random.default_rng(seeds[0]))
+    res_u = simulate(moved, planner, sim_config, fc, np.random.default_rng(seeds[1]))
+    return {"routes": [[int(t) for t in r] for r in d.routes], "delta_mission": float(d.delta["mission"]),
+            "completion": float(completion_success(res, inst.n_targets)),
+            "unseen_completion": float(completion_success(res_u, moved.n_targets)),
+            "unseen_delta_mission": float(res_u.decision.delta["mission"]),
+            "unseen_routes": [[int(t) for t in r] for r in res_u.decision.routes], "makespan_s": float(res.makespan)}
 
 
 def _table(rows: list[dict]) -> pl.DataFrame:

@@ -47,7 +47,10 @@ class SuccessConfig:
     rotation_deg: float = param(30.0, ge=-180, le=180, doc="unseen layout: targets rotated about the depot [deg]")
     radial_scale: float = param(0.8, gt=0, doc="unseen layout: every target's distance to the depot times this")
     filter: Literal["ekf", "pf"] = param("ekf", choices=("ekf", "pf"), doc="motion filter of the completion runs")
-    seed: int = param(0, ge=0, doc="seed of the closed-loop completion runs")
+    seed: int = param(0, ge=0, doc="seed of the closed-loop completion runs (plus each experiment's own number)")
+    cache_dir: str | None = param(None, doc="cache of each experiment's plan and closed-loop flights (null = none): "
+                                  "an experiment whose instance, seeds, configs, world model and code are unchanged "
+                                  "is not flown again (pipeline/evaluation/result_cache.py)")
 
     def __post_init__(self):
         check(self)

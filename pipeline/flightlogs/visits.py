@@ -4,7 +4,6 @@ from __future__ import annotations
 import numpy as np
 import polars as pl
 import pyarrow as pa
-from scipy.cluster.hierarchy import fcluster, linkage
 
 from pipeline.flightlogs.config import VisitConfig
 
@@ -155,6 +154,7 @@ def cluster_dwells(points: np.ndarray, config: VisitConfig) -> np.ndarray:
     A cluster no wider than r lies inside one connected component of the "closer than r" graph, and complete
     linkage cut at r never merges across components (every cross pair is farther than r), so linkage runs per
     component: the same partition as one global linkage, without its n^2 distance matrix."""
+    from scipy.cluster.hierarchy import fcluster, linkage  # here: scipy.cluster costs ~0.5 s a process
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree

@@ -4,12 +4,12 @@ the planner colours and labels, and the mission scene (obstacles, targets, depot
 from __future__ import annotations
 
 from pathlib import Path
-
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-from matplotlib.patches import Circle
+from typing import TYPE_CHECKING
 
 from pipeline.io import atomic_path
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = ["new_figure", "save_figure", "draw_scene", "draw_route", "draw_flight", "UAV_COLOURS", "PLANNER_COLOURS",
            "PLANNER_LABELS"]
@@ -34,6 +34,10 @@ PLANNER_LABELS = {
 
 
 def new_figure(w: float, h: float) -> Figure:
+    # matplotlib is imported here, not with the module: the page's stage reads the labels above and draws nothing
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(w, h))
     FigureCanvasAgg(fig)
     return fig
@@ -53,6 +57,8 @@ def save_figure(fig: Figure, path: str | Path, dpi: int = 110, crop: bool = Fals
 def draw_scene(ax, inst, n_original: int | None = None, t: float = 0.0) -> None:
     """Static obstacles (grey; dotted: inflated by d_min_obs), moving obstacles at time t (circles with
     velocity arrows), targets (black; inserted ones as gold stars) and the depot (red square)."""
+    from matplotlib.patches import Circle
+
     n0 = inst.n_targets if n_original is None else n_original
     for cx, cy, r in inst.static_obstacles:
         ax.add_patch(Circle((cx, cy), r, color="0.6", alpha=0.8, lw=0))

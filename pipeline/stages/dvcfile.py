@@ -2,11 +2,11 @@
 params sections it tracks (:func:`missing_params`)."""
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
+from pipeline.config import safe_yaml
 from pipeline.errors import ConfigError
 from pipeline.params import sources
 
@@ -16,9 +16,20 @@ DVC_FILE = "dvc.yaml"        # the one place a stage's inputs and outputs are de
 ROOT_DVC = Path(__file__).resolve().parents[2] / "dvc.yaml"
 
 
+@functools.lru_cache(maxsize=4)
+def _parsed(path: Path, mtime_ns: int, size: int) -> dict:
+    return (safe_yaml(path.read_text()) or {}).get("stages", {})
+
+
+def _stages(path: Path) -> dict:
+    """dvc.yaml's stages, parsed once per process (per path and version of the file)."""
+    st = path.stat()
+    return _parsed(path, st.st_mtime_ns, st.st_size)
+
+
 def _entry(stage: str) -> tuple[Path, dict]:
     path = Path(DVC_FILE) if Path(DVC_FILE).is_file() else ROOT_DVC
-    entry = (yaml.safe_load(path.read_text()) or {}).get("stages", {}).get(stage)
+    entry = _stages(path.resolve()).get(stage)
     if entry is None:
         raise ConfigError(f"{path}: no stage {stage!r}")
     return path, entry

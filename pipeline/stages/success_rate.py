@@ -12,12 +12,14 @@ Writes data/eval/success.parquet (one row per experiment), reports/metrics/real.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import logging
 
 import polars as pl
 
 from pipeline.evaluation import real_flights as R
+from pipeline.evaluation.result_cache import ResultCache, code_version, tree_digest, value_bytes
 from pipeline.evaluation.success import model_frame
 from pipeline.inference import Planner
 from pipeline.io import read_table, write_json, write_table
@@ -40,9 +42,14 @@ def main() -> None:
     missions = read_table(io.dep("missions.parquet"), "missions").filter(pl.col("split") == "train")
     frame = model_frame(missions, read_table(io.dep("targets.parquet"), "targets"))
     planner = Planner(WorldModel.load(io.dep("models/worldmodel")), p.planner, p.expert.planner)
+    fc = dataclasses.replace(p.planner.filter, kind=cfg.filter)
+    cache = None
+    if cfg.cache_dir:      # everything a flight depends on besides its instance and seeds
+        salt = value_bytes((code_version(), tree_digest(io.dep("models/worldmodel")), p.planner, p.expert.planner,
+                            p.simulation, fc, dataclasses.replace(cfg, cache_dir=None)))
+        cache = ResultCache(cfg.cache_dir, hashlib.sha256(salt).hexdigest())
     scored = R.score_experiments(flights, tables["exp_targets"], tables["pilot_plans"], tables["visits"],
-                                 tables["belief"], samples, frame, planner, p.simulation,
-                                 dataclasses.replace(p.planner.filter, kind=cfg.filter), cfg)
+                                 tables["belief"], samples, frame, planner, p.simulation, fc, cfg, cache)
     write_table(scored.table, io.out("success.parquet"), "success")
     paths, scores = R.path_predictions(samples, tables["belief"], load_gng(io.dep("gng/real.npz")))
     head = R.headline(scored.table, scores)
@@ -52,6 +59,9 @@ def main() -> None:
         "depot": frame.depot.tolist(), "r_median": frame.r_median, "r_max": frame.r_max,
         "scale_rule": cfg.scale_rule}}, io.out("eval/real.json"))
     success_figures(scored.table, scored.layouts, paths, scores, cfg, {k: io.out(v) for k, v in FIG.items()})
+    if cache is not None:
+        cache.save()
+        logging.info("closed-loop flights: %d experiments from the cache, %d flown", cache.hits, cache.misses)
     logging.info("success rates: %s", {k: head[f"{k}_success"] for k in R.LEVELS})
 
 

@@ -276,6 +276,7 @@ def dropped_in(reproduced):
     (exp / "manifest.yaml").write_text(yaml.safe_dump({
         "origin": {"lat": W.ORIGIN[0], "lon": W.ORIGIN[1], "alt": W.ORIGIN[2]},
         "flights": [{"file": "dji_uav1.csv", "uav": 1}]}))
+    _SUCCESS_CACHE_BEFORE.update(_success_cache(repo))
     real = all((SHARED / "real" / f).is_file() for f in REAL_DROPS.values())
     if real:   # each real log nobody here wrote as its own experiment, without a manifest
         for folder, f in REAL_DROPS.items():
@@ -285,6 +286,14 @@ def dropped_in(reproduced):
     print(f"drop-in dvc repro (a synthetic experiment{' and the real DJI, MAVLink and mocap logs' if real else ''}): "
           f"{elapsed:.1f} s, stages {sorted(ran)}")
     return repo, ran, real
+
+
+_SUCCESS_CACHE_BEFORE: dict = {}     # the success_rate stage's cache entries before the drop-in
+
+
+def _success_cache(repo: Path) -> dict:
+    path = repo / ".cache/success_rate/entries.json"
+    return json.loads(path.read_text())["entries"] if path.is_file() else {}
 
 
 REAL_DROPS = {"air2s": "dji_air2s_airdata.csv", "pixhawk": "mavlink/pixhawk_waypoint_mission.tlog",
@@ -358,6 +367,31 @@ def test_a_real_mavlink_log_and_a_real_mocap_table_through_both_stages(dropped_i
     assert synthetic and rows                                       # synthetic experiments are reported apart:
     assert not any(f"| {k} |" in ln for ln in rows for k in synthetic)   # none is a row of the real table
     assert all(any(f"| {k} |" in ln for ln in rows) for k, e in real_json.items() if not e.get("synthetic"))
+
+
+def test_a_drop_in_flies_only_the_new_experiments_and_the_cache_changes_no_byte(dropped_in):
+    """Issue 25 §4: every experiment keeps its closed-loop seeds when another is added (its cache entry from before
+    the drop-in is used again, unchanged), one entry per new experiment is added, and the stage run without its
+    cache writes byte-identical outputs."""
+    import shutil
+    import sys
+
+    from .conftest import run
+
+    repo, _, real = dropped_in
+    before, after = _SUCCESS_CACHE_BEFORE, _success_cache(repo)
+    assert len(before) == 3                                    # the smoke run's three synthetic experiments
+    assert all(after.get(k) == v for k, v in before.items())   # taken from the cache, not flown again
+    flown = [e for e in json.loads((repo / "reports/eval/real.json").read_text())["experiments"]
+             if e["completion"] is not None]                   # the experiments with targets and a depot
+    assert len(after) == len(flown)
+    outs = ["data/eval/success.parquet", "reports/eval/real.json", "reports/metrics/real.json"]
+    cached = {o: (repo / o).read_bytes() for o in outs}
+    shutil.rmtree(repo / ".cache/success_rate")
+    run([sys.executable, "-m", "pipeline.stages.success_rate"], cwd=repo)
+    assert {o: (repo / o).read_bytes() for o in outs} == cached
+    assert _success_cache(repo) == after                       # the same entries, computed again
+    assert "Running stage" not in dvc(repo, "repro").stdout
 
 
 def test_demonstrations_and_closed_loop_flights_are_safe(reproduced):

@@ -45,3 +45,33 @@ def test_dtw_by_hand():
     assert dtw_distance(np.array([[0.0], [2.0]]), np.array([[1.0]])) == pytest.approx(2.0 / 2)
     assert dtw_distance(np.array([[0.0, 0.0]]), np.array([[3.0, 4.0]])) == pytest.approx(5.0)
     assert np.isnan(dtw_distance(np.zeros((0, 2)), np.zeros((3, 2))))
+
+
+def _dtw_brute(a, b, allowed):
+    n, m = len(a), len(b)
+    D = np.full((n + 1, m + 1), np.inf)
+    D[0, 0] = 0.0
+    for i in range(1, n + 1):
+        for j in range(1, m + 1):
+            if allowed(i - 1, j - 1):
+                D[i, j] = np.linalg.norm(a[i - 1] - b[j - 1]) + min(D[i - 1, j - 1], D[i - 1, j], D[i, j - 1])
+    return D[n, m] / max(n, m)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_dtw_in_a_time_band_equals_the_full_matrix_restricted_to_the_band(seed):
+    rng = np.random.default_rng(seed)
+    n = 40
+    t = np.cumsum(rng.uniform(0.05, 0.3, n))            # uneven sampling
+    a, b = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    for band in (0.0, 0.4, 1.5):
+        want = _dtw_brute(a, b, lambda i, j, band=band: abs(t[i] - t[j]) <= band)
+        assert dtw_distance(a, b, t, band) == pytest.approx(want, rel=1e-12)
+    assert dtw_distance(a, b, t, 1e9) == pytest.approx(dtw_distance(a, b), rel=1e-12)
+    assert dtw_distance(a, b, t, 0.0) == pytest.approx(np.linalg.norm(a - b, axis=1).sum() / n)   # the diagonal
+    assert dtw_distance(a, b, t, 0.4) >= dtw_distance(a, b) - 1e-12          # a band can only forbid alignments
+
+
+def test_a_band_needs_shared_timestamps():
+    with pytest.raises(ValueError, match="same 3 timestamps"):
+        dtw_distance(np.zeros((3, 2)), np.zeros((4, 2)), np.arange(3.0), 1.0)
