@@ -5,8 +5,10 @@ the simulated side was rewritten (their bytes and mtimes). Target: ≤ 20 s in a
     python benchmarks/dropin.py                 # builds a finished smoke run in .smoke/ first (make smoke, ≈ 5 min)
     python benchmarks/dropin.py --repo .smoke   # reuses one (each call drops the log as a new experiment)
 
-A stage's time is from its "Running stage" line to the next one (its Python start-up, its work and DVC's hashing
-and caching of its outputs); "dvc: graph and status" is the time before the first stage runs."""
+A stage's time is from its "Running stage" line to the next one, split at the stage's last own output line into
+"process" (its Python start-up, imports and work, up to its last log line) and "dvc after" (the process's exit, DVC's
+hashing and caching of its outputs and the rewrite of dvc.lock); "dvc: graph and status" is the time before the first
+stage runs."""
 from __future__ import annotations
 
 import argparse
@@ -64,11 +66,15 @@ def main() -> int:
     rows = sum(1 for _ in open(a.log, "rb")) - 1
     t0 = time.perf_counter()
     marks = [("dvc: graph and status", t0)]
+    last_own: dict[str, float] = {}       # the time of each stage's last own output line (its process is ending)
     with subprocess.Popen([dvc, "repro"], cwd=repo, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                           text=True) as proc:
         for line in proc.stdout:
+            now = time.perf_counter()
             if line.startswith("Running stage '"):
-                marks.append((line.split("'")[1], time.perf_counter()))
+                marks.append((line.split("'")[1], now))
+            elif len(marks) > 1 and line.strip() and not line.startswith(("> ", "Updating lock file", "Use `dvc")):
+                last_own[marks[-1][0]] = now
     total = time.perf_counter() - t0
     if proc.returncode:
         print(f"dvc repro failed ({proc.returncode})")
@@ -77,9 +83,11 @@ def main() -> int:
     after = sim_side(repo)
     rewritten = sorted(k for k in before if after.get(k) != before[k])
     print(f"drop-in loop: {a.log.name} ({rows:,} rows) into {repo}")
-    print(f"{'stage':<28}{'s':>8}")
+    print(f"{'stage':<28}{'s':>8}{'process':>10}{'dvc after':>11}")
     for (name, t), (_, t_next) in zip(marks, marks[1:]):
-        print(f"{name:<28}{t_next - t:>8.2f}")
+        own = last_own.get(name)
+        split = f"{own - t:>10.2f}{t_next - own:>11.2f}" if own is not None else ""
+        print(f"{name:<28}{t_next - t:>8.2f}{split}")
     verdict = "met" if total <= TARGET_S else "MISSED"
     print(f"{'total (dvc repro)':<28}{total:>8.2f}   target <= {TARGET_S:.0f} s: {verdict}")
     print(f"simulated-side files rewritten: {len(rewritten)} of {len(before)}"

@@ -33,14 +33,17 @@ def swept_clearance(p0: np.ndarray, p1: np.ndarray, t0, t1, static: np.ndarray, 
     (cx, cy, r, vx, vy) moving at constant velocity from their position at t = 0: the exact minimum over each
     step, not only at its ends (``inf`` without obstacles; negative: inside)."""
     out = np.full(p0.shape[:-1], np.inf)
-    t0, t1 = np.broadcast_to(t0, out.shape), np.broadcast_to(t1, out.shape)
-    for o in static:
-        c = o[:2]
-        out = np.minimum(out, swept_distance(p0[..., :2] - c, p1[..., :2] - c) - o[2])
-    for o in dynamic:
-        c0 = o[:2] + o[3:5] * t0[..., None]
-        c1 = o[:2] + o[3:5] * t1[..., None]
-        out = np.minimum(out, swept_distance(p0[..., :2] - c0, p1[..., :2] - c1) - o[2])
+    static = np.asarray(static, dtype=np.float64).reshape(-1, 3)
+    dynamic = np.asarray(dynamic, dtype=np.float64).reshape(-1, 5)
+    xy0, xy1 = p0[..., None, :2], p1[..., None, :2]          # every obstacle at once along a new axis (the same
+    if len(static):                                          # element-wise arithmetic as one obstacle at a time)
+        c = static[:, :2]
+        out = np.minimum(out, (swept_distance(xy0 - c, xy1 - c) - static[:, 2]).min(axis=-1))
+    if len(dynamic):
+        t0, t1 = np.broadcast_to(t0, out.shape)[..., None, None], np.broadcast_to(t1, out.shape)[..., None, None]
+        c0 = dynamic[:, :2] + dynamic[:, 3:5] * t0
+        c1 = dynamic[:, :2] + dynamic[:, 3:5] * t1
+        out = np.minimum(out, (swept_distance(xy0 - c0, xy1 - c1) - dynamic[:, 2]).min(axis=-1))
     return out
 
 

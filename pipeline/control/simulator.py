@@ -166,6 +166,11 @@ class Status(IntEnum):
     UNUSED = 4       # no route
 
 
+# the per-tick code compares with plain ints: an IntEnum member lookup goes through EnumType.__getattr__ (≈ 1.5 µs,
+# ~4 % of a closed-loop flight when done per UAV per tick)
+_WAITING, _FLYING, _DONE, _FLAGGED = int(Status.WAITING), int(Status.FLYING), int(Status.DONE), int(Status.FLAGGED)
+
+
 DEADLINE_SLACK_S = 60.0   # s added to a UAV's nominal time before the t_max_factor multiple (take-off, detours)
 HOVER_GAIN = 2.0          # hold at a target: the attraction alone × HOVER_GAIN / (k_att d_sat) (a slow station-keep)
 LAUNCH_SPACING = 2.0      # UAVs launch LAUNCH_SPACING × d_min / v apart (a staggered pad)
@@ -260,8 +265,8 @@ class Simulator:
             t = step * cfg.dt
             self._events(t)
             self._launches(t)
-            air = np.flatnonzero(s.status == Status.FLYING)
-            if len(air) == 0 and not np.any(s.status == Status.WAITING) and not self.pending:
+            air = np.flatnonzero(s.status == _FLYING)
+            if len(air) == 0 and not np.any(s.status == _WAITING) and not self.pending:
                 break
             est = self._sense(t, air)
             U = self._control(t, air, est)
@@ -334,11 +339,10 @@ class Simulator:
 
     def _launches(self, t: float) -> None:
         s = self.s
-        for q in range(len(s.routes)):
-            if s.status[q] == Status.WAITING and t >= s.launch[q]:
-                s.status[q] = Status.FLYING
-                x0 = np.r_[self.depot, 0.0, 0.0, 0.0]
-                s.filters[q] = make_filter(self.fcfg.kind, self.fcfg, x0, rng=self.rng, model=self.model)
+        for q in np.flatnonzero((s.status == _WAITING) & (t >= s.launch)):      # in UAV order, as the filters' rng
+            s.status[q] = _FLYING
+            x0 = np.r_[self.depot, 0.0, 0.0, 0.0]
+            s.filters[q] = make_filter(self.fcfg.kind, self.fcfg, x0, rng=self.rng, model=self.model)
 
     def _sense(self, t: float, air: np.ndarray) -> np.ndarray:
         """Each airborne UAV measures its true position (the filter config's noise, or a scripted
@@ -348,8 +352,9 @@ class Simulator:
         est = np.zeros((len(s.routes), 6))
         truth = np.hstack([s.pos[air], s.vel[air]])[:, : self.fcfg.dim_z]
         Z = truth + measurement_noise(self.fcfg, self.rng, len(air))
+        faults = self.faults
         for i, q in enumerate(air):
-            fault = next((f for f in self.faults if f.active(t, q)), None)
+            fault = next((f for f in faults if f.active(t, q)), None) if faults else None
             if fault is None:
                 self.stuck.pop(q, None)
             elif fault.kind == "heavy_tails":
@@ -359,7 +364,7 @@ class Simulator:
             if fault is None or fault.kind != "dropout":
                 s.filters[q].update(Z[i])
             est[q] = s.filters[q].x
-            if not any(f.t0 <= t < f.t1 + RECOVERY_S and (f.uav is None or f.uav == q) for f in self.faults):
+            if not faults or not any(f.t0 <= t < f.t1 + RECOVERY_S and (f.uav is None or f.uav == q) for f in faults):
                 e = est[q, :3] - s.pos[q]
                 P = s.filters[q].P[:3, :3]
                 st.nees_sum += float(e @ np.linalg.solve(P, e))
@@ -516,11 +521,11 @@ class Simulator:
                     else:
                         s.k_wp[q] += 1
                 else:
-                    s.status[q] = Status.DONE
+                    s.status[q] = _DONE
                     s.done_t[q] = t + dt
                     s.vel[q] = 0.0
-            if s.status[q] == Status.FLYING and t + dt > s.deadline[q]:
-                s.status[q] = Status.FLAGGED
+            if s.status[q] == _FLYING and t + dt > s.deadline[q]:
+                s.status[q] = _FLAGGED
 
     def _result(self, wall_s: float) -> SimResult[Decision]:
         s, st = self.s, self.stats
