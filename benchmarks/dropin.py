@@ -4,11 +4,12 @@ the simulated side was rewritten (their bytes and mtimes). Target: ≤ 20 s in a
 
     python benchmarks/dropin.py                 # builds a finished smoke run in .smoke/ first (make smoke, ≈ 5 min)
     python benchmarks/dropin.py --repo .smoke   # reuses one (each call drops the log as a new experiment)
+    python benchmarks/dropin.py --repo .smoke --split   # and each stage split into its process and DVC's work
 
-A stage's time is from its "Running stage" line to the next one, split at the stage's last own output line into
-"process" (its Python start-up, imports and work, up to its last log line) and "dvc after" (the process's exit, DVC's
-hashing and caching of its outputs and the rewrite of dvc.lock); "dvc: graph and status" is the time before the first
-stage runs."""
+A stage's time is from its "Running stage" line to the next one, split into "process" (the stage's Python process
+from its first to its last sighting in /proc: start-up, imports and work) and "dvc" (the rest: DVC checking the
+stage, hashing and caching its outputs, the run cache and the rewrite of dvc.lock); "dvc: graph and status" is the
+time before the first stage runs."""
 from __future__ import annotations
 
 import argparse
@@ -17,6 +18,7 @@ import os
 import shutil
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -43,10 +45,47 @@ def sim_side(repo: Path) -> dict[str, tuple[str, int]]:
     return out
 
 
+def watch_stages(seen: dict[str, list[float]], stop: threading.Event, period: float = 0.02) -> None:
+    """Record when each stage's Python process (``python -m pipeline.stages.<module> [source]``) is first and last
+    seen in /proc (every ``period`` s): its lifetime, Python start-up and imports included. Linux only (no /proc:
+    nothing recorded)."""
+    if not os.path.isdir("/proc"):
+        return
+    known: dict[str, tuple[str | None, float]] = {}   # pid -> (stage name or None, first seen)
+    while not stop.is_set():
+        now = time.perf_counter()
+        for pid in os.listdir("/proc"):
+            if not pid.isdigit():
+                continue
+            name, first = known.get(pid, (None, now))
+            if name is None and now - first < 2.0:     # a new process: read again until it has exec'd python
+                try:
+                    with open(f"/proc/{pid}/cmdline", "rb") as f:
+                        name = _stage_name(f.read().split(b"\0"))
+                except OSError:
+                    continue
+            known[pid] = (name, first)
+            if name is not None:
+                seen.setdefault(name, [now, now])[1] = now
+        time.sleep(period)
+
+
+def _stage_name(argv: list[bytes]) -> str | None:
+    """``gng_real`` for ``python -m pipeline.stages.gng real``; None for any other process."""
+    i = next((k for k, a in enumerate(argv) if a.startswith(b"pipeline.stages.")), None)
+    if i is None or b"-m" not in argv:
+        return None
+    mod = argv[i].decode().rsplit(".", 1)[1]
+    src = argv[i + 1].decode() if i + 1 < len(argv) and argv[i + 1] in (b"sim", b"real") else ""
+    return f"{mod}_{src}" if src else mod
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repo", type=Path, default=None, help="a finished smoke run (default: build one in .smoke/)")
     ap.add_argument("--log", type=Path, default=LOG)
+    ap.add_argument("--split", action="store_true", help="also split each stage into its process and DVC's work "
+                    "(watches /proc from a thread, which itself costs a few seconds on 2 cores)")
     a = ap.parse_args()
     if not a.log.is_file():
         print(f"{a.log}: not here (../shared/data is absent); nothing measured")
@@ -66,15 +105,19 @@ def main() -> int:
     rows = sum(1 for _ in open(a.log, "rb")) - 1
     t0 = time.perf_counter()
     marks = [("dvc: graph and status", t0)]
-    last_own: dict[str, float] = {}       # the time of each stage's last own output line (its process is ending)
+    seen: dict[str, list[float]] = {}     # each stage process's first and last sighting in /proc
+    stop = threading.Event()
+    watcher = threading.Thread(target=watch_stages, args=(seen, stop), daemon=True)
+    if a.split:
+        watcher.start()
     with subprocess.Popen([dvc, "repro"], cwd=repo, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                           text=True) as proc:
         for line in proc.stdout:
-            now = time.perf_counter()
             if line.startswith("Running stage '"):
-                marks.append((line.split("'")[1], now))
-            elif len(marks) > 1 and line.strip() and not line.startswith(("> ", "Updating lock file", "Use `dvc")):
-                last_own[marks[-1][0]] = now
+                marks.append((line.split("'")[1], time.perf_counter()))
+    stop.set()
+    if a.split:
+        watcher.join()
     total = time.perf_counter() - t0
     if proc.returncode:
         print(f"dvc repro failed ({proc.returncode})")
@@ -83,10 +126,10 @@ def main() -> int:
     after = sim_side(repo)
     rewritten = sorted(k for k in before if after.get(k) != before[k])
     print(f"drop-in loop: {a.log.name} ({rows:,} rows) into {repo}")
-    print(f"{'stage':<28}{'s':>8}{'process':>10}{'dvc after':>11}")
+    print(f"{'stage':<28}{'s':>8}{'process':>10}{'dvc':>11}")
     for (name, t), (_, t_next) in zip(marks, marks[1:]):
-        own = last_own.get(name)
-        split = f"{own - t:>10.2f}{t_next - own:>11.2f}" if own is not None else ""
+        life = seen.get(name)
+        split = f"{life[1] - life[0]:>10.2f}{(t_next - t) - (life[1] - life[0]):>11.2f}" if life else ""
         print(f"{name:<28}{t_next - t:>8.2f}{split}")
     verdict = "met" if total <= TARGET_S else "MISSED"
     print(f"{'total (dvc repro)':<28}{total:>8.2f}   target <= {TARGET_S:.0f} s: {verdict}")
