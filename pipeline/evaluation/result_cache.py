@@ -22,7 +22,7 @@ import numpy as np
 
 from pipeline.io import atomic_path
 
-__all__ = ["ResultCache", "code_version", "tree_digest", "value_bytes"]
+__all__ = ["ResultCache", "code_version", "salt_of", "tree_digest", "value_bytes"]
 
 _FORMAT = "flyinf-result-cache-1"
 _PKG = Path(__file__).resolve().parents[1]      # the pipeline package
@@ -63,6 +63,11 @@ def value_bytes(v) -> bytes:
     if isinstance(v, dict):
         return b"M(" + b",".join(value_bytes(k) + b":" + value_bytes(x) for k, x in sorted(v.items())) + b")"
     return b"R" + repr(v).encode()
+
+
+def salt_of(*parts) -> str:
+    """The salt of a cache whose entries depend on ``parts`` (configs, digests of input files) and on the code."""
+    return hashlib.sha256(value_bytes((code_version(), *parts))).hexdigest()
 
 
 class ResultCache:

@@ -12,14 +12,13 @@ Writes data/eval/success.parquet (one row per experiment), reports/metrics/real.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import logging
 
 import polars as pl
 
 from pipeline.evaluation import real_flights as R
-from pipeline.evaluation.result_cache import ResultCache, code_version, tree_digest, value_bytes
+from pipeline.evaluation.result_cache import ResultCache, salt_of, tree_digest
 from pipeline.evaluation.success import model_frame
 from pipeline.inference import Planner
 from pipeline.io import read_table, write_json, write_table
@@ -43,11 +42,9 @@ def main() -> None:
     frame = model_frame(missions, read_table(io.dep("targets.parquet"), "targets"))
     planner = Planner(WorldModel.load(io.dep("models/worldmodel")), p.planner, p.expert.planner)
     fc = dataclasses.replace(p.planner.filter, kind=cfg.filter)
-    cache = None
-    if cfg.cache_dir:      # everything a flight depends on besides its instance and seeds
-        salt = value_bytes((code_version(), tree_digest(io.dep("models/worldmodel")), p.planner, p.expert.planner,
-                            p.simulation, fc, dataclasses.replace(cfg, cache_dir=None)))
-        cache = ResultCache(cfg.cache_dir, hashlib.sha256(salt).hexdigest())
+    cache = None if not cfg.cache_dir else ResultCache(cfg.cache_dir, salt_of(   # what a flight depends on besides
+        tree_digest(io.dep("models/worldmodel")), p.planner, p.expert.planner,   # its instances and seeds
+        p.simulation, fc, dataclasses.replace(cfg, cache_dir=None)))
     scored = R.score_experiments(flights, tables["exp_targets"], tables["pilot_plans"], tables["visits"],
                                  tables["belief"], samples, frame, planner, p.simulation, fc, cfg, cache)
     write_table(scored.table, io.out("success.parquet"), "success")
