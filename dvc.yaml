@@ -15,6 +15,7 @@ stages:
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
     - pipeline/stages/scenarios.py
+    - pipeline/stages/warm.py
     params:
     - scenarios
     outs:
@@ -47,6 +48,7 @@ stages:
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
     - pipeline/stages/expert.py
+    - pipeline/stages/warm.py
     params:
     - expert
     - vehicle
@@ -71,6 +73,7 @@ stages:
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
     - pipeline/stages/pilot_sim.py
+    - pipeline/stages/warm.py
     params:
     - pilot_sim
     outs:
@@ -94,6 +97,7 @@ stages:
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
     - pipeline/stages/ingest.py
+    - pipeline/stages/warm.py
     params:
     - ingest
     outs:
@@ -129,6 +133,7 @@ stages:
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
     - pipeline/stages/features.py
+    - pipeline/stages/warm.py
     - pipeline/symbols/__init__.py
     - pipeline/symbols/features.py
     params:
@@ -168,6 +173,7 @@ stages:
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
     - pipeline/stages/gng.py
+    - pipeline/stages/warm.py
     - pipeline/symbols
     params:
     - gng.max_nodes
@@ -213,6 +219,7 @@ stages:
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
     - pipeline/stages/features.py
+    - pipeline/stages/warm.py
     - pipeline/symbols/__init__.py
     - pipeline/symbols/features.py
     params:
@@ -243,6 +250,7 @@ stages:
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
     - pipeline/stages/gng.py
+    - pipeline/stages/warm.py
     - pipeline/symbols
     params:
     - gng.max_nodes_real
@@ -287,6 +295,7 @@ stages:
     - pipeline/stages/__init__.py
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
+    - pipeline/stages/warm.py
     - pipeline/stages/worldmodel.py
     - pipeline/symbols
     - pipeline/worldmodel
@@ -330,6 +339,7 @@ stages:
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
     - pipeline/stages/qlearning.py
+    - pipeline/stages/warm.py
     - pipeline/symbols
     - pipeline/worldmodel
     params:
@@ -374,6 +384,7 @@ stages:
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
     - pipeline/stages/evaluate_sim.py
+    - pipeline/stages/warm.py
     - pipeline/symbols
     - pipeline/worldmodel
     params:
@@ -449,6 +460,7 @@ stages:
     - pipeline/stages/ablations.py
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
+    - pipeline/stages/warm.py
     - pipeline/symbols
     - pipeline/worldmodel
     params:
@@ -495,6 +507,7 @@ stages:
     - pipeline/stages/belief_correction.py
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
+    - pipeline/stages/warm.py
     - pipeline/symbols
     params:
     - belief_correction
@@ -543,6 +556,7 @@ stages:
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
     - pipeline/stages/success_rate.py
+    - pipeline/stages/warm.py
     - pipeline/symbols
     - pipeline/worldmodel
     params:
@@ -616,6 +630,7 @@ stages:
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
     - pipeline/stages/report_sim.py
+    - pipeline/stages/warm.py
     - pipeline/symbols
     - pipeline/worldmodel
     params:
@@ -671,6 +686,7 @@ stages:
     - pipeline/stages/common.py
     - pipeline/stages/dvcfile.py
     - pipeline/stages/report.py
+    - pipeline/stages/warm.py
     params:
     - evaluate_sim
     outs:

@@ -6,6 +6,10 @@ the simulated side was rewritten (their bytes and mtimes). Target: ≤ 20 s in a
     python benchmarks/dropin.py --repo .smoke   # reuses one (each call drops the log as a new experiment)
     python benchmarks/dropin.py --repo .smoke --split   # and each stage split into its process and DVC's work
 
+The loop starts cold, as a user dropping a log in later would: any warm server of that checkout
+(`pipeline.stages.warm`) is stopped first, so the first stage imports the libraries itself and starts a new one; with
+`--warm` a server left from the previous run is kept (the loop right after a run).
+
 A stage's time is from its "Running stage" line to the next one, split into "process" (the stage's Python process
 from its first to its last sighting in /proc: start-up, imports and work) and "dvc" (the rest: DVC checking the
 stage, hashing and caching its outputs, the run cache and the rewrite of dvc.lock); "dvc: graph and status" is the
@@ -80,10 +84,30 @@ def _stage_name(argv: list[bytes]) -> str | None:
     return f"{mod}_{src}" if src else mod
 
 
+def stop_warm_servers(repo: Path) -> int:
+    """SIGTERM every warm server whose working directory is ``repo`` (Linux /proc), also one left from an earlier copy
+    at the same path (its directory deleted); how many."""
+    n = 0
+    for pid in filter(str.isdigit, os.listdir("/proc") if os.path.isdir("/proc") else []):
+        try:
+            cmd = open(f"/proc/{pid}/cmdline", "rb").read()
+            cwd = os.readlink(f"/proc/{pid}/cwd")
+        except OSError:
+            continue
+        if b"from pipeline.stages.warm import serve" in cmd and Path(cwd.removesuffix(" (deleted)")) == repo:
+            os.kill(int(pid), 15)
+            n += 1
+    if n:
+        time.sleep(0.5)
+    return n
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repo", type=Path, default=None, help="a finished smoke run (default: build one in .smoke/)")
     ap.add_argument("--log", type=Path, default=LOG)
+    ap.add_argument("--warm", action="store_true", help="keep a warm server left from the previous run (default: "
+                    "stop it, a cold start)")
     ap.add_argument("--split", action="store_true", help="also split each stage into its process and DVC's work "
                     "(watches /proc from a thread, which itself costs a few seconds on 2 cores)")
     a = ap.parse_args()
@@ -99,6 +123,8 @@ def main() -> int:
     dvc = str(Path(sys.executable).parent / "dvc")
     subprocess.run([dvc, "repro", "-q"], cwd=repo, check=True, env=env)        # finished: nothing left to run
     before = sim_side(repo)
+    if not a.warm:
+        stop_warm_servers(repo)
     exp = repo / "data/raw/flights" / f"dropin_{time.strftime('%Y%m%d_%H%M%S')}"
     exp.mkdir(parents=True)
     shutil.copy(a.log, exp / a.log.name)

@@ -6,7 +6,9 @@ process (Python start-up, imports, the work) and DVC after it (hashing and cachi
     python benchmarks/dropin_scale.py --repo .smoke [--logs 1000] [--rows 1000]
 
 Works on a finished smoke run (`make smoke`); leaves the logs in data/raw/flights/scale_<time>/. Target: adding one
-<= 10 % of from-scratch."""
+<= 10 % of from-scratch. "add one" runs right after the from-scratch run, so the warm server that run started
+(`pipeline.stages.warm`) serves it; "add one, cold" adds another log with that server stopped first (a log added
+later). Also times `dvc repro ingest` with nothing to do: DVC's own floor at this size."""
 from __future__ import annotations
 
 import argparse
@@ -19,6 +21,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_ingest_incremental import make_logs  # noqa: E402
+from dropin import stop_warm_servers  # noqa: E402
 
 TARGET = 0.10
 
@@ -64,13 +67,19 @@ def main() -> int:
     scratch = timed_repro(repo, env)
     shutil.move(str(logs[a.logs]), folder / logs[a.logs].name)
     added = timed_repro(repo, env)
+    noop = timed_repro(repo, env)["total"]
+    stop_warm_servers(repo)
+    shutil.move(str(logs[a.logs + 1]), folder / logs[a.logs + 1].name)
+    cold = timed_repro(repo, env)
     print(f"{a.logs:,} logs ({how}) in {folder.relative_to(repo)}")
-    print(f"{'':<28}{'from scratch':>14}{'add one':>10}")
+    print(f"{'':<28}{'from scratch':>14}{'add one':>10}{'add one, cold':>15}")
     for k in scratch:
-        print(f"{k:<28}{scratch[k]:>14.2f}{added[k]:>10.2f}")
-    r = added["total"] / scratch["total"]
-    print(f"add one / from scratch: {r:.1%}   target <= {TARGET:.0%}: {'met' if r <= TARGET else 'MISSED'}")
-    return 0 if r <= TARGET else 1
+        print(f"{k:<28}{scratch[k]:>14.2f}{added[k]:>10.2f}{cold[k]:>15.2f}")
+    print(f"dvc repro ingest with nothing to do: {noop:.2f} s ({noop / scratch['total']:.1%} of from scratch)")
+    r, rc = added["total"] / scratch["total"], cold["total"] / scratch["total"]
+    print(f"add one / from scratch: {r:.1%} (cold: {rc:.1%})   target <= {TARGET:.0%}: "
+          f"{'met' if max(r, rc) <= TARGET else 'MISSED'}")
+    return 0 if max(r, rc) <= TARGET else 1
 
 
 if __name__ == "__main__":

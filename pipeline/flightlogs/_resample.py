@@ -99,3 +99,13 @@ def plausible_rows(t, x, y, z, ok, prev, max_speed):
         lt, lx, ly, lz = t[i], x[i], y[i], z[i]
         has = True
     return keep
+
+
+def compile_kernels() -> None:
+    """Compile (or load from numba's cache) the three kernels for the argument types the canonicaliser passes
+    (C-contiguous float64 arrays, a bool mask): :mod:`pipeline.stages.warm` runs this in the background, so the
+    first log off the resampling grid does not pay the compilation."""
+    t = np.array([0.0, 1.0])
+    valid_grid(t, t, 1.0)
+    interp_rows(t, t, np.zeros((1, 2)))
+    plausible_rows(t, t, t, t, np.ones(2, np.bool_), np.full(4, np.nan), 1.0)

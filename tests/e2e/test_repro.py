@@ -124,7 +124,9 @@ def test_outputs_do_not_depend_on_avx512_or_the_numba_target(reproduced, tmp_pat
     """The smoke graph again, forced, as on another x86-64 machine: numpy's AVX-512 loops disabled and OpenBLAS on
     its Haswell kernels explicitly (the first run took the machine as it is, with `pipeline.dispatch` pinning them),
     and every numba kernel compiled for another CPU (haswell, not this host): the same dvc.lock outs. On a machine
-    with AVX-512 this is the cross-machine check of `pipeline.dispatch`; on one without, of numba's target."""
+    with AVX-512 this is the cross-machine check of `pipeline.dispatch`; on one without, of numba's target. The
+    second run also has the warm start off (every stage its own cold process; the first run had its stages forked
+    from `pipeline.stages.warm`'s server): the check that a warm stage writes the bytes a cold one does."""
     import llvmlite.binding as llvm
 
     repo, _, _ = reproduced
@@ -134,7 +136,7 @@ def test_outputs_do_not_depend_on_avx512_or_the_numba_target(reproduced, tmp_pat
     print(f"numba host CPU {host}; second run compiled for {other}")
     dvc(repo, "repro", "--force", timeout=1200,
         env_extra={"NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR", "OPENBLAS_CORETYPE": "Haswell",
-                   "NUMBA_CPU_NAME": other, "NUMBA_CACHE_DIR": str(tmp_path / "numba")})
+                   "NUMBA_CPU_NAME": other, "NUMBA_CACHE_DIR": str(tmp_path / "numba"), "FLYINF_WARM": "0"})
     assert (repo / "dvc.lock").read_bytes() == lock
 
 
