@@ -87,12 +87,21 @@ def stage_argv(orig_argv: list[str] | None = None) -> list[str] | None:
 
 def server_key(environ: dict[str, str] | None = None) -> str:
     """What a server must share with a stage process to run it: the interpreter, the package directory, its sources'
-    stamp and the environment (without :data:`VOLATILE`)."""
+    stamp, the installed libraries (the modification time of each ``sys.path`` directory of the interpreter's
+    prefix) and the environment (without :data:`VOLATILE`)."""
     from pipeline.kernel_cache import sources_digest
 
     env = os.environ if environ is None else environ
     h = hashlib.sha1()
     h.update(f"{sys.executable}\0{sys.version}\0{PACKAGE}\0{sources_digest(PACKAGE)}\0".encode())
+    # the installed libraries: a pip install, upgrade or removal changes its site-packages directory's listing
+    for d in sys.path:
+        if d and os.path.isabs(d) and any(d.startswith(os.path.join(pre, "")) for pre in {sys.prefix,
+                                                                                          sys.base_prefix}):
+            try:
+                h.update(f"{d}\0{os.stat(d).st_mtime_ns}\0".encode())
+            except OSError:
+                pass
     for k in sorted(env):
         if k not in VOLATILE and k != ENV_DIR:
             h.update(f"{k}={env[k]}\0".encode())
@@ -271,11 +280,13 @@ def serve(key: str, idle_s: float = IDLE_S) -> None:
                             running[fd] = (None, pid)
                             break
     finally:
-        try:
-            path.unlink()
-        except OSError:
-            pass
         lst.close()
+        for f in (path, d / f"{key}.lock", d / f"{key}.log"):
+            try:
+                if f.suffix != ".log" or f.stat().st_size == 0:   # an error log is kept for the user
+                    f.unlink()
+            except OSError:
+                pass
 
 
 def _preload_steps() -> list:

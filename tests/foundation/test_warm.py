@@ -6,6 +6,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -37,6 +38,22 @@ def test_the_key_follows_the_environment_and_the_sources_but_not_dvcs_per_stage_
     assert warm.server_key(dict(env, PATH="/opt/bin")) != k
     import pipeline.kernel_cache as kc
     monkeypatch.setattr(kc, "sources_digest", lambda root: "an edited checkout")
+    assert warm.server_key(env) != k
+
+
+def test_the_key_follows_the_installed_libraries(monkeypatch, tmp_path):
+    """A pip install or upgrade changes site-packages' listing (its mtime): a server importing the old libraries is
+    not asked any more."""
+    site = tmp_path / "prefix" / "lib" / "site-packages"
+    site.mkdir(parents=True)
+    monkeypatch.setattr(sys, "prefix", str(tmp_path / "prefix"))
+    monkeypatch.setattr(sys, "path", [*sys.path, str(site)])
+    env = {"PATH": "/usr/bin"}
+    k = warm.server_key(env)
+    assert warm.server_key(env) == k
+    (site / "newlib-1.0.dist-info").mkdir()
+    st = site.stat()
+    os.utime(site, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
     assert warm.server_key(env) != k
 
 
@@ -84,9 +101,10 @@ def server(tmp_path_factory):
     yield key, env
     assert warm.stop_server(key, env)
     t0 = time.monotonic()
-    while warm.socket_path(key, env).exists():
-        assert time.monotonic() - t0 < 30, "the server did not stop"
+    while warm.socket_path(key, env).exists() or (sock_dir / f"{key}.lock").exists():
+        assert time.monotonic() - t0 < 30, "the server did not stop and clean up"
         time.sleep(0.05)
+    assert not (sock_dir / f"{key}.log").exists()            # nothing went wrong: no error log left
 
 
 def test_a_served_stage_writes_the_bytes_a_cold_one_does_in_the_callers_directory(server, tmp_path):
@@ -152,6 +170,26 @@ def test_a_stage_process_killed_mid_run_takes_its_child_with_it(server, tmp_path
         time.sleep(0.05)
     assert not any(map(_alive, children))
     assert not list((d / "data").rglob("*.parquet")) if (d / "data").exists() else True
+
+
+def test_ctrl_c_of_a_served_stage_is_the_cold_processes(server, tmp_path):
+    """The plain stage command (the hand-over in `pipeline.stages`, not the test helper) served by the server; SIGINT
+    to it reaches the child as KeyboardInterrupt, and it ends as a cold process would: by SIGINT, traceback on
+    stderr."""
+    key, env = server
+    d = _smoke_dir(tmp_path / "big", env, n_train=200_000)
+    p = subprocess.Popen([sys.executable, "-m", "pipeline.stages.scenarios"], cwd=d, env=env,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    t0 = time.monotonic()
+    while not (children := _stage_children(key)):
+        assert time.monotonic() - t0 < 30 and p.poll() is None, "the stage was not handed to the server"
+        time.sleep(0.02)
+    time.sleep(0.5)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == -signal.SIGINT
+    assert "KeyboardInterrupt" in err
+    assert not any(map(_alive, children))
 
 
 def _proc(pid: str) -> tuple[int, str, bytes] | None:
